@@ -1,7 +1,9 @@
 #include <doctest/doctest.h>
 
 #include "cider/algo/baselines/ewc.hpp"
+#include "cider/algo/baselines/expert_run.hpp"
 #include "cider/algo/baselines/offline.hpp"
+#include "cider/algo/baselines/offline_report.hpp"
 #include "cider/autodiff/grad_check.hpp"
 #include "cider/env/point_reach.hpp"
 #include "point_reach_family.hpp"
@@ -572,4 +574,97 @@ TEST_CASE("every baseline runs end to end on two conflicting PointReach tasks") 
     CHECK((*r)[1].eval_sets.size() == 2);
     CHECK((*r)[1].eval_sets[0].size() == 2);
   }
+}
+
+TEST_CASE("an experts run's directory loads back as the offline baselines' data; a wrong one is refused, naming the file") {
+  test::TempDir dir("cider_expert_run");
+  ReachFamily family(2);
+  ContinualConfig ec = small_continual();
+  ec.trainer.max_env_steps = 300;
+  ec.trainer.eval_interval = 0;
+  ec.eval_sets = 1;
+  ec.eval_episodes = 2;
+  ec.scratch_every_stage = true;
+  ec.archive.capacity = 0;
+  auto experts = std::make_shared<std::vector<PolicySnapshot<float>>>();
+  InteractiveDistillation<float> run(family.tasks(), ec, 4, dir / "run", nullptr);
+  run.set_hooks(expert_snapshot_hooks(experts));
+  run.run();
+
+  const ExpertRunData<float> data = load_expert_run<float>(dir / "run", {"reach0", "reach1"}, true);
+  REQUIRE(data.datasets.size() == 2);
+  REQUIRE(data.experts.size() == 2);
+  for (std::size_t k = 0; k < 2; ++k) {
+    INFO("task " << k);
+    const ReplayBuffer& got = data.datasets[k].transitions;
+    const ReplayBuffer& want = run.archives()[k].transitions;
+    CHECK(data.datasets[k].task == family.tasks()[k].name);
+    CHECK(got.size() == want.size());
+    CHECK(got.size() == data.datasets[k].source_transitions);
+    CHECK(got.states().leftCols(got.size()) == want.states().leftCols(want.size()));
+    CHECK(got.actions().leftCols(got.size()) == want.actions().leftCols(want.size()));
+    CHECK(data.experts[k].actor == (*experts)[k].actor);
+    CHECK(data.experts[k].encoder == (*experts)[k].encoder);
+  }
+  CHECK(load_expert_run<float>(dir / "run", {"reach0", "reach1"}, false).experts.empty());
+
+  // Another task order or task count, a missing expert, a bounded archive.
+  CHECK_THROWS_WITH_AS(load_expert_run<float>(dir / "run", {"reach1", "reach0"}, false),
+                       doctest::Contains("archives/00-reach1/manifest.json not found"), std::runtime_error);
+  CHECK_THROWS_WITH_AS(load_expert_run<float>(dir / "run", {"reach0"}, false), doctest::Contains("datasets of 2 tasks, this sequence has 1"),
+                       std::runtime_error);
+  std::filesystem::remove_all(expert_snapshot_dir(dir / "run", 1));
+  CHECK_THROWS_WITH_AS(load_expert_run<float>(dir / "run", {"reach0", "reach1"}, true),
+                       doctest::Contains("experts/01/manifest.json not found: no expert policy of task 1 'reach1'"), std::runtime_error);
+  Archive bounded = run.archives()[0];
+  bounded.source_transitions += 1;
+  save_archive(bounded, dir / "bounded" / "archives" / ArchiveStore::directory_name(0, "reach0"));
+  CHECK_THROWS_WITH_AS(load_expert_run<float>(dir / "bounded", {"reach0"}, false), doctest::Contains("a bounded archive"), std::runtime_error);
+}
+
+TEST_CASE("online and offline stage results make reports of one form: S, wall time and evaluation episodes alike") {
+  const std::vector<std::string> names{"a", "b"};
+  StageResult online;
+  online.eval_sets = {{0.5, 1.0}};
+  online.training.curve = {{0, 0.0}, {1003, 1.0}};
+  online.training.env_steps = 1003;
+  online.training.interventions = 7;
+  online.training.eval_episodes = 40;
+  online.wall_seconds = 2.5;
+  const RunReport on = make_run_report("cider", json::object(), 1, names, {online}, 2, 10, 1000.0);
+  REQUIRE(on.stages.size() == 1);
+  CHECK(on.success.sets(0, 0) == std::vector<double>{0.5, 1.0});
+  CHECK(on.stages[0].curve.steps == std::vector<double>{0, 1003});
+  CHECK(on.stages[0].step_budget == 1003);  // the stage ran past its budget to the episode end
+  CHECK(on.stages[0].env_steps == 1003);
+  CHECK(on.stages[0].interventions == 7);
+  CHECK(on.stages[0].eval_episodes == 40 + 1 * 2 * 10);
+  CHECK(on.stages[0].wall_time_s == 2.5);
+
+  std::vector<OfflineStageResult> offline(2);
+  offline[0].task = "a";
+  offline[0].eval_sets = {{1.0, 0.0}};
+  offline[0].wall_seconds = 1.0;
+  offline[0].gradient_steps = 600;
+  offline[0].loss_curve = {{300, 0.5}, {600, 0.25}};
+  offline[1].task = "b";
+  offline[1].eval_sets = {{0.0, 0.0}, {1.0, 1.0}};
+  offline[1].wall_seconds = 3.0;
+  offline[1].metrics["kl/a"] = 0.1;
+  const RunReport off = make_run_report("bc", json{{"data", "runs/experts"}}, 2, names, offline, 2, 10);
+  const RunReport back = run_report_from_json(to_json(off));
+  REQUIRE(back.stages.size() == 2);
+  CHECK(back.success.completed_stages() == 2);
+  CHECK(back.success.sets(0, 1) == std::vector<double>{0.0, 0.0});
+  CHECK(back.success.sets(1, 1) == std::vector<double>{1.0, 1.0});
+  CHECK_FALSE(back.success.has(1, 0));
+  CHECK(back.stages[1].eval_episodes == 2 * 2 * 10);
+  CHECK(back.stages[1].env_steps == 0);
+  CHECK(back.stages[1].curve.steps.empty());
+  CHECK(back.stages[1].wall_time_s == 3.0);
+  CHECK(back.config.at("data") == "runs/experts");
+  const json details = offline_stages_json(offline);
+  CHECK(details.at("stages").size() == 2);
+  CHECK(details.at("stages")[0].at("loss_curve").at("loss") == json({0.5, 0.25}));
+  CHECK(details.at("stages")[1].at("metrics").at("kl/a") == 0.1);
 }

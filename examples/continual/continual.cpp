@@ -1,15 +1,22 @@
 // The continual protocol driver: one method over a task sequence, with a report and pictures.
 //
 //   cider_continual run --method cider --suite point_reach --seed 1 --out runs/cider-s1
+//   cider_continual run --method experts --seed 1 --out runs/experts-s1
+//   cider_continual run --method discorl --seed 1 --data runs/experts-s1 --out runs/discorl-s1
 //   cider_continual summary runs/*/ --out runs/summary
 //
-// Methods built on the online loop: cider, finetune, replay (Finetune+Replay), experts (single-task
-// learners from scratch). Every hyper-parameter has the paper's value by default; --preset quick
+// Methods built on the online loop: cider, finetune, replay (Finetune+Replay), ewc (Finetune+EWC),
+// experts (single-task learners from scratch, which also save every stage's transitions and
+// policy). The offline methods bc, td3bc, sac_offline and discorl learn from an experts run's
+// output (--data). Every hyper-parameter has the paper's value by default; --preset quick
 // shrinks networks and budgets for short runs, --config FILE overrides any field (JSON, see
-// --print-config). Progress goes to stderr; after every stage the learner, archives and progress are
-// saved under --out, and re-running the same command resumes after the last completed stage.
+// --print-config). Progress goes to stderr; after every stage of an online method the learner,
+// archives and progress are saved under --out, and re-running the same command resumes after the
+// last completed stage (offline runs start over).
+#include "cider/algo/baselines/ewc.hpp"
+#include "cider/algo/baselines/offline_report.hpp"
 #include "cider/algo/continual_config_json.hpp"
-#include "cider/algo/continual_report.hpp"
+#include "offline_runs.hpp"
 #include "suites.hpp"
 
 #include <CLI/CLI.hpp>
@@ -20,6 +27,8 @@
 namespace {
 
 using namespace cider;
+
+const std::string method_names = "cider, finetune, replay, ewc, experts; offline from an experts run: bc, td3bc, sac_offline, discorl";
 
 ContinualConfig method_config(const std::string& method, ContinualConfig c) {
   if (method == "cider") {
@@ -33,8 +42,12 @@ ContinualConfig method_config(const std::string& method, ContinualConfig c) {
   } else if (method == "experts") {
     c.distill = false;
     c.scratch_every_stage = true;
-  } else {
-    throw std::invalid_argument("unknown method '" + method + "' (cider, finetune, replay, experts)");
+    c.archive.capacity = 0;  // every transition: the offline methods' data
+    c.archive.capacity_bytes = 0;
+  } else if (method == "ewc") {
+    c.distill = false;  // Finetune with the EWC penalty (stage hooks)
+  } else if (!is_offline_method(method)) {
+    throw std::invalid_argument("unknown method '" + method + "' (" + method_names + ")");
   }
   return c;
 }
@@ -72,6 +85,43 @@ void print_matrix(const RunReport& r) {
   std::cout << "\n";
 }
 
+std::vector<std::string> task_names(const Suite& suite) {
+  std::vector<std::string> names;
+  for (const ContinualTask& t : suite.tasks()) names.push_back(t.name);
+  return names;
+}
+
+// An online method's run, resumed after the last completed stage saved under `out`.
+RunReport run_online(const std::string& method, const Suite& suite, const ContinualConfig& cfg, const BaselineOptions& o,
+                     const json& config, std::uint64_t seed, const std::string& out) {
+  InteractiveDistillation<float> runner(suite.tasks(), cfg, seed, out, &std::cerr);
+  if (method == "ewc") {
+    EwcConfig ec;
+    ec.fisher = o.fisher;
+    runner.set_hooks(ewc_stage_hooks(std::make_shared<EwcPenalty<float>>(o.ewc_lambda), ec, seed));
+  } else if (method == "experts") {
+    runner.set_hooks(expert_snapshot_hooks(std::make_shared<std::vector<PolicySnapshot<float>>>()));
+  }
+  return make_run_report(method, config, seed, task_names(suite), runner.run(), cfg.eval_sets, cfg.eval_episodes,
+                         double(cfg.trainer.max_env_steps));
+}
+
+// An offline method's run on the data of the experts run in `data`; also writes offline_stages.json.
+RunReport run_offline_method(const std::string& method, const Suite& suite, const ContinualConfig& cfg, const BaselineOptions& o,
+                             const json& config, std::uint64_t seed, const std::string& out, const std::string& data) {
+  if (data.empty())
+    throw std::invalid_argument("--method " + method + " learns from recorded data: give --data, the --out directory of a " +
+                                "`cider_continual run --method experts` with the same --suite, --tasks, --order and --seed");
+  if (std::filesystem::exists(out) && std::filesystem::exists(data) && std::filesystem::equivalent(out, data))
+    throw std::invalid_argument("--out must differ from --data (the experts run's report would be overwritten)");
+  check_expert_run(data, config, seed, method == "discorl");
+  const ExpertRunData<float> d = load_expert_run<float>(data, task_names(suite), method == "discorl");
+  const std::vector<OfflineStageResult> stages = run_offline(method, suite.tasks(), cfg, o, d, seed, &std::cerr);
+  std::filesystem::create_directories(out);
+  write_json_file(std::filesystem::path(out) / "offline_stages.json", offline_stages_json(stages));
+  return make_run_report(method, config, seed, task_names(suite), stages, cfg.eval_sets, cfg.eval_episodes);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -79,20 +129,26 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
 
   CLI::App* run = app.add_subcommand("run", "run one method over a task sequence");
-  std::string method = "cider", suite_name = "point_reach", preset = "paper", config_file, out, order, routing, loss, sampling;
+  std::string method = "cider", suite_name = "point_reach", preset = "paper", config_file, out, order, routing, loss, sampling, data;
   std::uint64_t seed = 1;
   int num_tasks = 3, scratch_stage = -1;
   double ratio = -1;
   long long budget = 0;
   bool print_config = false;
-  run->add_option("--method", method, "cider | finetune | replay | experts")->capture_default_str();
+  run->add_option("--method", method,
+                  "online: cider | finetune | replay | ewc | experts; offline, from an experts run's --out given as --data: "
+                  "bc | td3bc | sac_offline | discorl")
+      ->capture_default_str();
   run->add_option("--suite", suite_name, "task suite: " + suite_names())->capture_default_str();
   run->add_option("--tasks", num_tasks, "number of tasks (point_reach only)")->check(CLI::PositiveNumber)->capture_default_str();
   run->add_option("--order", order, "task order as comma-separated indices, e.g. 2,0,1; a subset runs only those tasks (default: all, suite order)");
   run->add_option("--seed", seed, "run seed")->capture_default_str();
   run->add_option("--preset", preset, "paper (all defaults) | quick (small networks, short budgets)")->capture_default_str();
   run->add_option("--config", config_file, "JSON file overriding any configuration field");
-  run->add_option("--steps", budget, "env-step budget per stage (overrides the preset)")->check(CLI::PositiveNumber);
+  run->add_option("--steps", budget, "budget per stage (overrides the preset): env steps, or gradient steps for the offline methods")
+      ->check(CLI::PositiveNumber);
+  run->add_option("--data", data,
+                  "offline methods: the --out directory of a `run --method experts` on the same suite, tasks, order and seed");
   run->add_option("--routing", routing, "ablation: adapter gradient routing default | both | frozen");
   run->add_option("--scratch-stage", scratch_stage, "ablation: stage (1-based) initialised from scratch instead of continuing");
   run->add_option("--ratio", ratio, "ablation: distillation updates per RL update (u_ID / u_RL)")->check(CLI::NonNegativeNumber);
@@ -121,39 +177,52 @@ int main(int argc, char** argv) {
     Suite suite = make_suite(suite_name, num_tasks, order);
     ContinualConfig cfg;
     cfg.rlpd.target_entropy = suite.info.target_entropy;
-    if (preset == "quick") cfg = quick_preset(cfg, suite.info);
-    else if (preset != "paper") throw std::invalid_argument("--preset must be paper or quick");
+    BaselineOptions baselines;
+    if (preset == "quick") {
+      cfg = quick_preset(cfg, suite.info);
+      baselines = quick_baseline_options();
+    } else if (preset != "paper") {
+      throw std::invalid_argument("--preset must be paper or quick");
+    }
     cfg = method_config(method, cfg);
-    if (!config_file.empty()) cfg = continual_config_from_json(read_json_file(config_file), cfg, config_file);
-    if (budget > 0) cfg.trainer.max_env_steps = budget;
+    const bool offline = is_offline_method(method);
+    if (!config_file.empty()) {
+      json j = read_json_file(config_file);
+      baselines = take_baseline_options(j, baselines, config_file);
+      cfg = continual_config_from_json(j, cfg, config_file);
+    }
+    if (budget > 0) (offline ? offline_steps(method, baselines) : cfg.trainer.max_env_steps) = budget;
     if (!routing.empty()) cfg.rlpd.routing = GradientRouter::preset(routing);
     if (scratch_stage > 0) cfg.scratch_stage = scratch_stage - 1;
     if (ratio >= 0) cfg.distill_ratio = ratio;
     if (!sampling.empty()) cfg.sampling = task_sampling_from_string(sampling);
     if (!loss.empty()) cfg.loss = distill_loss_from_string(loss);
     cfg.validate();
+    baselines.validate();
+    if (!offline && !data.empty()) throw std::invalid_argument("--data is for the offline methods (bc, td3bc, sac_offline, discorl) only");
+    json config = to_json(cfg);
+    if (method == "ewc") config["ewc"] = ewc_json(baselines);
+    if (offline) config["offline"] = offline_json(baselines);
     if (print_config) {
-      std::cout << to_json(cfg).dump(2) << "\n";
+      std::cout << config.dump(2) << "\n";
       return 0;
     }
+    config["suite"] = suite_name;
+    config["suite_tasks"] = suite.envs.size();
+    config["order"] = suite.order;
+    if (offline) config["data"] = data;
     if (out.empty()) out = "runs/" + method + "-" + suite_name + "-s" + std::to_string(seed);
 
-    InteractiveDistillation<float> runner(suite.tasks(), cfg, seed, out, &std::cerr);
-    const auto& stages = runner.run();
-    std::vector<std::string> names;
-    for (const ContinualTask& t : suite.tasks()) names.push_back(t.name);
-    json config = to_json(cfg);
-    config["suite"] = suite_name;
-    config["order"] = suite.order;
-    const RunReport report = make_run_report(method, config, seed, names, stages, cfg.eval_sets, cfg.eval_episodes,
-                                             double(cfg.trainer.max_env_steps));
+    const RunReport report = offline ? run_offline_method(method, suite, cfg, baselines, config, seed, out, data)
+                                     : run_online(method, suite, cfg, baselines, config, seed, out);
     write_report(report, out);
     print_matrix(report);
     double wall = 0;
-    for (const StageResult& s : stages) wall += s.wall_seconds;
-    std::cout << "final average " << std::fixed << std::setprecision(1) << 100 * report.success.stage_average(int(names.size()) - 1)
-              << "%, wall time " << wall << " s\nreport and pictures: " << out
-              << "/{report.json, success_matrix.svg, stage_average.svg, learning_curves.svg}\n";
+    for (const StageRecord& s : report.stages) wall += s.wall_time_s;
+    std::cout << "final average " << std::fixed << std::setprecision(1)
+              << 100 * report.success.stage_average(int(report.task_names.size()) - 1) << "%, wall time " << wall
+              << " s\nreport and pictures: " << out << "/{report.json, success_matrix.svg, stage_average.svg, learning_curves.svg"
+              << (offline ? ", offline_stages.json" : "") << "}\n";
   } catch (const std::exception& e) {
     std::cerr << "error: " << e.what() << "\n";
     return 1;

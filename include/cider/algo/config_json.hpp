@@ -85,7 +85,7 @@ inline json to_json(const TrainerConfig& c) {
           {"learner_steps_per_env_step", c.learner_steps_per_env_step},
           {"learning_starts", c.learning_starts},   {"eval_interval", c.eval_interval},
           {"eval_episodes", c.eval_episodes},       {"success_threshold", c.success_threshold},
-          {"success_streak", c.success_streak},
+          {"success_streak", c.success_streak},     {"bootstrap_into_takeover", c.bootstrap_into_takeover},
           {"stop_on_success", c.stop_on_success},   {"online_capacity", c.online_capacity},
           {"demo_capacity", c.demo_capacity},       {"log_interval", c.log_interval},
           {"checkpoint_dir", c.checkpoint_dir},     {"checkpoint_interval", c.checkpoint_interval}};
@@ -102,6 +102,7 @@ inline TrainerConfig trainer_config_from_json(const json& j, const std::string& 
       .read("success_threshold", c.success_threshold)
       .read("success_streak", c.success_streak)
       .read("stop_on_success", c.stop_on_success)
+      .read("bootstrap_into_takeover", c.bootstrap_into_takeover)
       .read("online_capacity", c.online_capacity)
       .read("demo_capacity", c.demo_capacity)
       .read("log_interval", c.log_interval)

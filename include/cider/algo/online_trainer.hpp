@@ -31,6 +31,12 @@ struct TrainerConfig {
   double success_threshold = 0.9;   // criterion: deterministic evaluation success >= threshold ...
   int success_streak = 2;           // ... in this many consecutive evaluations
   bool stop_on_success = true;
+  // false: the policy's own transition into an operator takeover is stored in the online buffer as
+  // terminal (reward 0, no bootstrap), so the operator's recovery is not credited to the policy's
+  // action. With true (plain bootstrapping) a policy can earn value by provoking takeovers: on
+  // the Bullet socket insertion it learned to press on the fixture until the operator inserted
+  // the plug (docs/results.md).
+  bool bootstrap_into_takeover = false;
   Eigen::Index online_capacity = 200000;
   Eigen::Index demo_capacity = 100000;
   long long log_interval = 1000;    // env steps between progress lines (0: silent)
@@ -230,10 +236,13 @@ class OnlineTrainer {
     runner_.seed(derive_seed(seed_, seed_streams::policy, index));
     Observation obs = env_.reset(derive_seed(seed_, seed_streams::training, index));
     bool success = false;
+    bool policy_acted_last = false;  // the previous step of this episode was the policy's
     for (bool done = false; !done;) {
       const Vector proposal = runner_.act(obs, false).template cast<float>();
       const StepResult s = env_.step(proposal);
+      if (s.intervened && policy_acted_last && !config_.bootstrap_into_takeover) online_.set_terminated(online_.last_index());
       online_.add(obs, s.action, s.reward, s.observation, s.terminated, s.truncated, s.intervened);
+      policy_acted_last = !s.intervened;
       if (s.intervened) {
         demo_.add(obs, s.action, s.reward, s.observation, s.terminated, s.truncated, true);
         ++state_.interventions;

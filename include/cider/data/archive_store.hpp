@@ -159,9 +159,7 @@ class ArchiveStore {
 
   // Saves the archive of the next task and keeps it.
   const Archive& add(Archive archive) {
-    char prefix[16];
-    std::snprintf(prefix, sizeof prefix, "%02zu-", archives_.size());
-    save_archive(archive, root_ / (prefix + sanitize(archive.task)));
+    save_archive(archive, root_ / directory_name(archives_.size(), archive.task));
     archives_.push_back(std::move(archive));
     return archives_.back();
   }
@@ -182,12 +180,16 @@ class ArchiveStore {
   const Archive& operator[](std::size_t i) const { return archives_.at(i); }
   const std::filesystem::path& root() const { return root_; }
 
- private:
-  static std::string sanitize(const std::string& s) {
+  // The subdirectory of the archive of task number k (0-based) named `task`: "kk-<task>".
+  static std::string directory_name(std::size_t k, const std::string& task) {
+    char prefix[24];
+    std::snprintf(prefix, sizeof prefix, "%02zu-", k);
     std::string out;
-    for (char c : s) out += (std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_') ? c : '_';
-    return out.empty() ? "task" : out;
+    for (char c : task) out += (std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_') ? c : '_';
+    return prefix + (out.empty() ? "task" : out);
   }
+
+ private:
   std::filesystem::path root_;
   std::vector<Archive> archives_;
 };

@@ -119,6 +119,16 @@ class ReplayBuffer {
   }
 
   Eigen::Index size() const { return size_; }
+  // Slot of the most recently added transition.
+  Eigen::Index last_index() const {
+    if (size_ == 0) throw std::logic_error("ReplayBuffer: last_index of an empty buffer");
+    return (next_ + capacity() - 1) % capacity();
+  }
+  // Marks a stored transition as terminal (no bootstrap from its next observation).
+  void set_terminated(Eigen::Index i) {
+    if (i < 0 || i >= size_) throw std::out_of_range("ReplayBuffer: set_terminated index out of range");
+    terminated_(i) = true;
+  }
   Eigen::Index capacity() const { return action_.cols(); }
   long long total_added() const { return added_; }
   bool empty() const { return size_ == 0; }

@@ -37,6 +37,19 @@ struct TaskSpec {
   SuccessRegion success;
 };
 
+// How loose the fits are. Every per-side clearance of a task's fit grows by `extra_clearance` (m),
+// and so does its success region: laterally by as much, in rotation by the angle that allows over
+// the task's lever arm. 0 gives the tight fits of docs/tasks.md (0.2-1 mm per side, no lead-ins);
+// a larger value stands in for the capture range that chamfers and a compliant wrist give a real
+// fixture.
+struct Fit {
+  double extra_clearance = 0.0;
+};
+
+// Adds fit.extra_clearance to t.clearance and widens t.success accordingly (called by every task
+// after it has built its geometry with the extra clearance).
+void widen_for_fit(TaskSpec& t, const Fit& fit);
+
 // Shared scene: the table top is the plane z = 0 and the home frame (start region centre, axes
 // of the world) is at this point for every task.
 inline Vec3 home_position() { return Vec3(0.0, 0.0, 0.20); }

@@ -15,8 +15,8 @@
 namespace cider_bullet {
 
 // The six tasks in the paper's order.
-std::vector<TaskSpec> all_tasks();
+std::vector<TaskSpec> all_tasks(const Fit& fit = {});
 // By name (as in TaskSpec::name); throws std::invalid_argument listing the known names.
-TaskSpec task_by_name(const std::string& name);
+TaskSpec task_by_name(const std::string& name, const Fit& fit = {});
 
 }  // namespace cider_bullet

@@ -6,10 +6,10 @@
 
 namespace cider_bullet {
 
-TaskSpec safety_hook_coupling() {
+TaskSpec safety_hook_coupling(const Fit& fit) {
   TaskSpec t;
   t.name = "safety_hook_coupling";
-  const double body = 7.5 * mm, pin_half = 2 * mm, pin_len = 12 * mm, hole_half = pin_half + 0.3 * mm;
+  const double body = 7.5 * mm, pin_half = 2 * mm, pin_len = 12 * mm, hole_half = pin_half + 0.3 * mm + fit.extra_clearance;
   const std::vector<Eigen::Vector2d> pins_yz{{0, 12 * mm}, {12 * mm, -8 * mm}, {-12 * mm, -8 * mm}};
   t.held = {box(Vec3(body, 20 * mm, 20 * mm), Vec3::Zero())};
   std::vector<Hole> holes;
@@ -28,6 +28,7 @@ TaskSpec safety_hook_coupling() {
   t.clearance = 0.3 * mm;
   t.lever = std::hypot(body + pin_len, 14.5 * mm);
   t.feature = Vec3(body + pin_len, 0, 0);
+  widen_for_fit(t, fit);
   return t;
 }
 

@@ -17,7 +17,10 @@
 // A gradient step is one minibatch: for the RL variants one critic update (the actor is updated
 // every second one: TD3's policy delay, RLPD's critic-actor ratio 2). Optimiser states carry over
 // between stages (except DisCoRL's fresh students). Step counts are fixed budgets: there is no
-// convergence test. Offline runs are not checkpointed.
+// convergence test. Offline runs are not checkpointed. The log gets a progress line per point of
+// the loss curve (every loss_log_interval steps) and a summary line per stage.
+// expert_run.hpp loads the datasets and experts an experts run saved; offline_report.hpp makes
+// the RunReport.
 
 #include "cider/algo/interactive_distillation.hpp"
 #include "cider/losses/bc.hpp"
@@ -25,7 +28,9 @@
 
 #include <chrono>
 #include <cstdio>
+#include <iomanip>
 #include <map>
+#include <sstream>
 
 namespace cider {
 
@@ -114,25 +119,30 @@ class OfflineSequence {
   // The model whose encoder + actor is the deployable policy after the current stage.
   virtual ActorCritic<T>& policy() = 0;
 
-  // Calls step() (returning the loss) `steps` times, recording the loss curve.
+  // Calls step() (returning the loss) `calls` times, each call `steps_per_call` gradient steps,
+  // recording the loss curve; each point of it is also a progress line on the log.
   template <class Step>
-  void train_loop(long long steps, OfflineStageResult& r, Step&& step) {
+  void train_loop(long long calls, OfflineStageResult& r, Step&& step, int steps_per_call = 1) {
+    const auto start = std::chrono::steady_clock::now();
     double sum = 0;
     long long n = 0;
-    for (long long s = 1; s <= steps; ++s) {
+    for (long long s = 1; s <= calls; ++s) {
       r.last_loss = step();
       if (!std::isfinite(r.last_loss))
         throw std::runtime_error(method_ + ": loss is " + std::to_string(r.last_loss) + " at step " + std::to_string(s) + " of task '" +
                                  r.task + "'");
       sum += r.last_loss;
       ++n;
-      if (run_.loss_log_interval > 0 && (s % run_.loss_log_interval == 0 || s == steps)) {
-        r.loss_curve.emplace_back(r.gradient_steps + s, sum / double(n));
+      if (run_.loss_log_interval > 0 && (s % run_.loss_log_interval == 0 || s == calls)) {
+        r.loss_curve.emplace_back(r.gradient_steps + s * steps_per_call, sum / double(n));
+        if (log_)
+          log_progress(r, s * steps_per_call, calls * steps_per_call,
+                       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
         sum = 0;
         n = 0;
       }
     }
-    r.gradient_steps += steps;
+    r.gradient_steps += calls * steps_per_call;
   }
 
   ObservationSpec spec() const { return tasks_[0].env->observation_spec(); }
@@ -141,6 +151,14 @@ class OfflineSequence {
   std::ostream* log() const { return log_; }
 
  private:
+  void log_progress(const OfflineStageResult& r, long long s, long long steps, double seconds) const {
+    std::ostringstream line;
+    line << "[" << method_ << " " << r.task << "] gradient step " << s << "/" << steps << " loss " << std::setprecision(4)
+         << r.loss_curve.back().second << " | " << std::fixed << std::setprecision(1) << seconds << " s, <= "
+         << seconds / double(s) * double(steps - s) << " s left\n";
+    *log_ << line.str();
+  }
+
   void log_stage(const OfflineStageResult& r) const {
     *log_ << method_ << " " << r.task << ": " << r.gradient_steps << " gradient steps on " << r.training_transitions
           << " transitions, last loss " << r.last_loss << ", " << r.wall_seconds << " s; success on seen tasks:";
@@ -314,9 +332,7 @@ class SequentialOfflineRL : public OfflineSequence<T> {
       this->train_loop(config_.steps, r, [&] { return td3bc_->step(data).critic_loss; });
     } else {
       const int ratio = config_.rlpd.critic_actor_ratio;
-      this->train_loop((config_.steps + ratio - 1) / ratio, r, [&] { return learner_.step(data, data).critic_loss; });
-      r.gradient_steps *= ratio;
-      for (auto& point : r.loss_curve) point.first *= ratio;
+      this->train_loop((config_.steps + ratio - 1) / ratio, r, [&] { return learner_.step(data, data).critic_loss; }, ratio);
     }
   }
 
@@ -369,9 +385,16 @@ PolicySnapshot<T> load_policy_snapshot(const std::filesystem::path& dir) {
   return {Eigen::Map<const VectorX<T>>(e.data(), e.size()), Eigen::Map<const VectorX<T>>(a.data(), a.size())};
 }
 
+// Where expert_snapshot_hooks saves the policy of task number k (0-based): <run_dir>/experts/<kk>.
+inline std::filesystem::path expert_snapshot_dir(const std::filesystem::path& run_dir, std::size_t k) {
+  char name[24];
+  std::snprintf(name, sizeof name, "%02zu", k);
+  return run_dir / "experts" / name;
+}
+
 // Hooks for an InteractiveDistillation run of independent experts (distill = false,
 // scratch_every_stage = true, ArchiveConfig capacity 0): after each stage's training the policy
-// is recorded into (*experts)[k] and saved as <run_dir>/experts/<kk> (load_policy_snapshot).
+// is recorded into (*experts)[k] and saved to expert_snapshot_dir(run_dir, k) (load_policy_snapshot).
 template <class T>
 StageHooks<T> expert_snapshot_hooks(std::shared_ptr<std::vector<PolicySnapshot<T>>> experts) {
   if (!experts) throw std::invalid_argument("expert_snapshot_hooks: no snapshot vector given");
@@ -379,9 +402,7 @@ StageHooks<T> expert_snapshot_hooks(std::shared_ptr<std::vector<PolicySnapshot<T
   hooks.after_training = [experts](InteractiveDistillation<T>& method, std::size_t k, OnlineTrainer<T>&) {
     if (experts->size() < k + 1) experts->resize(k + 1);
     (*experts)[k] = snapshot_policy(method.learner().model());
-    char name[16];
-    std::snprintf(name, sizeof name, "%02zu", k);
-    save_policy_snapshot((*experts)[k], method.archives().root().parent_path() / "experts" / name);
+    save_policy_snapshot((*experts)[k], expert_snapshot_dir(method.archives().root().parent_path(), k));
   };
   return hooks;
 }

@@ -6,6 +6,6 @@
 
 namespace cider_bullet {
 
-TaskSpec chip_tray_placement();
+TaskSpec chip_tray_placement(const Fit& fit = {});
 
 }  // namespace cider_bullet

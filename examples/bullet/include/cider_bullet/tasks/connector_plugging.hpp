@@ -7,6 +7,6 @@
 
 namespace cider_bullet {
 
-TaskSpec connector_plugging();
+TaskSpec connector_plugging(const Fit& fit = {});
 
 }  // namespace cider_bullet

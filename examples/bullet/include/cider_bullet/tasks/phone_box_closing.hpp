@@ -7,6 +7,6 @@
 
 namespace cider_bullet {
 
-TaskSpec phone_box_closing();
+TaskSpec phone_box_closing(const Fit& fit = {});
 
 }  // namespace cider_bullet

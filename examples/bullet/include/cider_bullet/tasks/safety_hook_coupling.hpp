@@ -7,6 +7,6 @@
 
 namespace cider_bullet {
 
-TaskSpec safety_hook_coupling();
+TaskSpec safety_hook_coupling(const Fit& fit = {});
 
 }  // namespace cider_bullet

@@ -7,6 +7,6 @@
 
 namespace cider_bullet {
 
-TaskSpec socket_insertion();
+TaskSpec socket_insertion(const Fit& fit = {});
 
 }  // namespace cider_bullet

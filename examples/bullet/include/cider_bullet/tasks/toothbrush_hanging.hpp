@@ -7,6 +7,6 @@
 
 namespace cider_bullet {
 
-TaskSpec toothbrush_hanging();
+TaskSpec toothbrush_hanging(const Fit& fit = {});
 
 }  // namespace cider_bullet

@@ -60,9 +60,9 @@ ContinualConfig quick_preset(ContinualConfig c, const SuiteInfo& suite) {
   c.rlpd.model.critic_mlp.hidden = {64, 64};
   c.distill_batch = 128;
   c.trainer.max_env_steps = suite.quick_budget;
-  c.trainer.eval_interval = suite.quick_budget / 8;
-  c.trainer.log_interval = suite.quick_budget / 8;
-  c.eval_sets = 2;
+  c.trainer.eval_interval = suite.quick_budget / 10;
+  c.trainer.log_interval = suite.quick_budget / 10;
+  c.eval_sets = suite.quick_eval_sets;
   return c;
 }
 
@@ -132,7 +132,7 @@ int main(int argc, char** argv) {
   std::string method = "cider", suite_name = "point_reach", preset = "paper", config_file, out, order, routing, loss, sampling, data;
   std::uint64_t seed = 1;
   int num_tasks = 3, scratch_stage = -1;
-  double ratio = -1;
+  double ratio = -1, clearance_mm = -1;
   long long budget = 0;
   bool print_config = false;
   run->add_option("--method", method,
@@ -141,6 +141,10 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   run->add_option("--suite", suite_name, "task suite: " + suite_names())->capture_default_str();
   run->add_option("--tasks", num_tasks, "number of tasks (point_reach only)")->check(CLI::PositiveNumber)->capture_default_str();
+  run->add_option("--clearance-mm", clearance_mm,
+                  "Bullet suites: extra per-side clearance added to every fit, mm (default " +
+                      std::to_string(kDefaultExtraClearanceMm).substr(0, 3) + "; 0 = the tight fits of docs/tasks.md)")
+      ->check(CLI::Range(0.0, 10.0));
   run->add_option("--order", order, "task order as comma-separated indices, e.g. 2,0,1; a subset runs only those tasks (default: all, suite order)");
   run->add_option("--seed", seed, "run seed")->capture_default_str();
   run->add_option("--preset", preset, "paper (all defaults) | quick (small networks, short budgets)")->capture_default_str();
@@ -174,7 +178,7 @@ int main(int argc, char** argv) {
       return 0;
     }
 
-    Suite suite = make_suite(suite_name, num_tasks, order);
+    Suite suite = make_suite(suite_name, num_tasks, order, clearance_mm);
     ContinualConfig cfg;
     cfg.rlpd.target_entropy = suite.info.target_entropy;
     BaselineOptions baselines;
@@ -210,6 +214,7 @@ int main(int argc, char** argv) {
     config["suite"] = suite_name;
     config["suite_tasks"] = suite.envs.size();
     config["order"] = suite.order;
+    config["extra_clearance_mm"] = suite.info.extra_clearance_mm;
     if (offline) config["data"] = data;
     if (out.empty()) out = "runs/" + method + "-" + suite_name + "-s" + std::to_string(seed);
 

@@ -37,7 +37,11 @@ inline void check_expert_run(const std::filesystem::path& data, const cider::jso
     return c.contains(p) ? c.at(p) : json();
   };
   const auto sequence = [&](const json& c, const std::vector<std::uint64_t>& seeds) {
-    return json{{"suite", field(c, "/suite")}, {"suite_tasks", field(c, "/suite_tasks")}, {"order", field(c, "/order")}, {"seeds", seeds}};
+    return json{{"suite", field(c, "/suite")},
+                {"suite_tasks", field(c, "/suite_tasks")},
+                {"order", field(c, "/order")},
+                {"extra_clearance_mm", field(c, "/extra_clearance_mm")},
+                {"seeds", seeds}};
   };
   const json theirs = sequence(r.config, r.seeds), mine = sequence(config, {seed});
   if (theirs != mine)

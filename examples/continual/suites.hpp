@@ -15,8 +15,14 @@
 
 struct SuiteInfo {
   double target_entropy = -3.5;  // the paper's value for 6-D actions
-  long long quick_budget = 2000;
+  long long quick_budget = 2000;  // the quick preset's env steps per stage, evaluated every tenth
+  int quick_eval_sets = 2;        // the quick preset's evaluation sets (of 20 episodes) per entry of S
+  double extra_clearance_mm = 0;  // Bullet suites: added to every fit (cider_bullet::Fit)
 };
+
+// The Bullet suites' default extra clearance: the tight fits (0.2-1 mm per side, no lead-ins) are
+// not learned by the single-task learner within the protocol's budgets (docs/results.md).
+constexpr double kDefaultExtraClearanceMm = 1.2;
 
 struct Suite {
   SuiteInfo info;
@@ -62,9 +68,11 @@ inline std::vector<int> parse_order(const std::string& text, int n) {
   return order;  // a subset is allowed: the run covers only the listed tasks, in that order
 }
 
-inline Suite make_suite(const std::string& name, int num_tasks, const std::string& order) {
+// extra_clearance_mm < 0 picks the suite's default; the PointReach suite accepts only the default.
+inline Suite make_suite(const std::string& name, int num_tasks, const std::string& order, double extra_clearance_mm = -1) {
   Suite s;
   if (name == "point_reach") {
+    if (extra_clearance_mm > 0) throw std::invalid_argument("--clearance-mm applies to the Bullet suites only");
     s.info.target_entropy = -1.0;  // 2-D actions
     s.info.quick_budget = 2000;
     for (int k = 0; k < num_tasks; ++k) {
@@ -78,11 +86,15 @@ inline Suite make_suite(const std::string& name, int num_tasks, const std::strin
   } else if (name == "bullet" || name == "bullet_depth") {
     // The six Bullet tasks in the paper's order; perception vector or 16x16 wrist depth image.
     s.info.target_entropy = -3.5;
-    s.info.quick_budget = 20000;
+    s.info.quick_budget = 30000;
+    s.info.quick_eval_sets = 5;  // the paper's
+    s.info.extra_clearance_mm = extra_clearance_mm < 0 ? kDefaultExtraClearanceMm : extra_clearance_mm;
+    cider_bullet::Fit fit;
+    fit.extra_clearance = s.info.extra_clearance_mm * 1e-3;
     cider_bullet::TaskEnvConfig ec;
     ec.mode = name == "bullet" ? cider_bullet::ObservationMode::perception : cider_bullet::ObservationMode::depth;
     std::uint64_t k = 0;
-    for (const cider_bullet::TaskSpec& spec : cider_bullet::all_tasks()) {
+    for (const cider_bullet::TaskSpec& spec : cider_bullet::all_tasks(fit)) {
       auto env = std::make_unique<cider_bullet::TaskEnv>(spec, ec);
       cider_bullet::OperatorConfig oc;
       oc.seed = 200 + k++;

@@ -89,6 +89,8 @@ void OperatorConfig::validate() const {
   if (!(force_limit > 0)) fail("force_limit", "must be > 0");
   if (!(workspace_margin >= 0)) fail("workspace_margin", "must be >= 0");
   if (takeover_steps < 1) fail("takeover_steps", "must be >= 1");
+  if (progress_steps < 1) fail("progress_steps", "must be >= 1");
+  if (!(progress_distance >= 0)) fail("progress_distance", "must be >= 0");
 }
 
 ScriptedOperator::ScriptedOperator(const TaskEnv& env, OperatorConfig config)
@@ -97,9 +99,16 @@ ScriptedOperator::ScriptedOperator(const TaskEnv& env, OperatorConfig config)
 void ScriptedOperator::on_reset(const cider::Observation&, std::uint64_t episode_seed) {
   rng_ = Rng(cfg_.seed ^ (episode_seed * 0x9e3779b97f4a7c15ULL));  // every episode reproducible from its seed
   history_.clear();
+  best_distance_ = goal_distance(env_);
+  since_progress_ = 0;
   remaining_ = 0;
   takeovers_ = 0;
   last_trigger_.clear();
+}
+
+double goal_distance(const TaskEnv& env) {
+  const GoalError g = env.goal_error();
+  return std::abs(g.along) + g.lateral.norm() + env.spec().lever * g.rotation.norm();
 }
 
 std::string ScriptedOperator::trigger() const {
@@ -111,6 +120,7 @@ std::string ScriptedOperator::trigger() const {
   if (env_.physics().contact_wrench().force.norm() > cfg_.force_limit) return "force";
   if (static_cast<int>(history_.size()) > cfg_.stall_steps && (history_.back() - history_.front()).norm() < cfg_.stall_distance)
     return "stall";
+  if (since_progress_ > cfg_.progress_steps) return "no progress";
   return {};
 }
 
@@ -123,6 +133,13 @@ std::optional<cider::Vector> ScriptedOperator::intervene(const cider::Observatio
   while (static_cast<int>(history_.size()) > cfg_.stall_steps + 1) history_.pop_front();
   if (cfg_.always) return scripted_action(env_, cfg_.noise, rng_);
   if (remaining_ == 0) {
+    const double d = goal_distance(env_);
+    if (d < best_distance_ - cfg_.progress_distance) {
+      best_distance_ = d;
+      since_progress_ = 0;
+    } else {
+      ++since_progress_;
+    }
     const std::string why = trigger();
     if (!why.empty()) {
       last_trigger_ = why;
@@ -131,7 +148,11 @@ std::optional<cider::Vector> ScriptedOperator::intervene(const cider::Observatio
     }
   }
   if (remaining_ == 0) return std::nullopt;
-  if (--remaining_ == 0) history_.clear();
+  if (--remaining_ == 0) {
+    history_.clear();
+    best_distance_ = goal_distance(env_);
+    since_progress_ = 0;
+  }
   return scripted_action(env_, cfg_.noise, rng_);
 }
 

@@ -277,7 +277,7 @@ TEST_CASE("the operator takes over mid-episode and finishes from where the polic
   }
 }
 
-TEST_CASE("the operator intervenes on a stall, on excess force and outside the workspace") {
+TEST_CASE("the operator intervenes on a stall, on excess force, without progress and outside the workspace") {
   const TaskSpec spec = socket_insertion();
   TaskEnv env(spec);
   ScriptedOperator op(env);
@@ -299,12 +299,26 @@ TEST_CASE("the operator intervenes on a stall, on excess force and outside the w
   CHECK(trig == "force");  // pressing on the socket block or the table
 
   env.reset(3);
+  cider::Vector up = cider::Vector::Zero(6);
+  up[2] = 1;  // moving away from the goal: never a stall, no contact, the workspace top is 46 steps away
+  first = -1;
+  for (int t = 0; t < 45 && first < 0; ++t)
+    if (env.step(up).intervened) first = t;
+  CHECK(first == 30);  // OperatorConfig::progress_steps
+  CHECK(op.last_trigger() == "no progress");
+
+  OperatorConfig patient;
+  patient.progress_steps = 1000;
+  ScriptedOperator patient_op(env, patient);
+  env.set_operator(&patient_op);
+  env.reset(3);
   cider::Vector out = cider::Vector::Zero(6);
   out[0] = 1;
   trig.clear();
   for (int t = 0; t < 200 && trig.empty(); ++t)
-    if (env.step(out).intervened) trig = op.last_trigger();
+    if (env.step(out).intervened) trig = patient_op.last_trigger();
   CHECK(trig == "workspace");
+  env.set_operator(&op);
 
   env.reset(4);
   Rng rng(1);

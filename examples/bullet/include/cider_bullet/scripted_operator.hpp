@@ -38,13 +38,20 @@ struct OperatorConfig {
   double stall_distance = 0.002;  // m
   double force_limit = 8.0;       // N of contact force on the held object
   double workspace_margin = 0.02; // m inside the drive's workspace box
+  int progress_steps = 30;        // no progress: the policy has not brought the held object ...
+  double progress_distance = 0.005;  // ... this much closer to the goal (m, see goal_distance) in progress_steps
   int takeover_steps = 20;        // a triggered intervention lasts this many steps
   std::uint64_t seed = 0;         // for the action noise
   void validate() const;          // throws std::invalid_argument naming the field
 };
 
-// cider::Operator for a TaskEnv: intervenes when the policy stalls, exceeds the force limit or
-// leaves the workspace, then keeps control for takeover_steps. The env must outlive it.
+// How far the held object is from its goal, m: remaining distance along the axis, lateral offset,
+// and the rotation error times the task's lever arm.
+double goal_distance(const TaskEnv& env);
+
+// cider::Operator for a TaskEnv: intervenes when the policy stalls, makes no progress towards the
+// goal, exceeds the force limit or leaves the workspace, then keeps control for takeover_steps.
+// The env must outlive it.
 class ScriptedOperator : public cider::Operator {
  public:
   explicit ScriptedOperator(const TaskEnv& env, OperatorConfig config = {});
@@ -63,6 +70,8 @@ class ScriptedOperator : public cider::Operator {
   OperatorConfig cfg_;
   Rng rng_;
   std::deque<Vec3> history_;
+  double best_distance_ = 0;  // closest to the goal since the policy last took over
+  int since_progress_ = 0;    // policy steps since best_distance_ last improved by progress_distance
   int remaining_ = 0;
   int takeovers_ = 0;
   std::string last_trigger_;

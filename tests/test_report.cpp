@@ -257,3 +257,22 @@ TEST_CASE("summary: methods x seeds as a JSON table, Markdown and a figure") {
   CHECK(contains(error_of<std::invalid_argument>([&] { summarize({runs[0], other}); }), "runs[1] (EWC) has a different task sequence"));
   CHECK(contains(error_of<std::invalid_argument>([&] { summarize({}); }), "runs is empty"));
 }
+
+TEST_CASE("summary: a label names a run apart from its method (ablations)") {
+  RunReport ablation = make_run("CIDER", 1, 10);
+  ablation.label = "CIDER, routing both";
+  TempDir dir("label-");
+  write_report(ablation, dir.path);
+  const RunReport back = read_report(dir / "report.json");
+  CHECK(back.method == "CIDER");
+  CHECK(back.label == "CIDER, routing both");
+  CHECK(contains(read_text(dir / "success_matrix.svg"), "CIDER, routing both: success matrix"));
+
+  const Summary s = summarize({make_run("CIDER", 1, 0), back, make_run("CIDER", 2, 0)});
+  const json& methods = s.table.at("methods");
+  REQUIRE(methods.size() == 2);  // the labelled run is not averaged into the unlabelled CIDER runs
+  CHECK(methods[0].at("method") == "CIDER");
+  CHECK(methods[0].at("runs") == 2);
+  CHECK(methods[1].at("method") == "CIDER, routing both");
+  CHECK(methods[1].at("runs") == 1);
+}

@@ -335,3 +335,42 @@ TEST_CASE("resuming from a checkpoint continues exactly as an uninterrupted run"
         resumed.trainer.online().states().leftCols(resumed.trainer.online().size()));
   std::filesystem::remove_all(dir);
 }
+
+TEST_CASE("a run that misses the criterion hands over its best evaluated parameters, also after a resume") {
+  const auto dir = std::filesystem::temp_directory_path() / ("cider_best_" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  TrainerConfig tc = reach_trainer(1500);
+  tc.success_streak = 1000;  // never met: every run ends by the budget, right after an evaluation (1500 = 6 x 250)
+  tc.checkpoint_dir = dir.string();
+  ReachRun run(1, tc);
+  run.trainer.run();
+  const TrainerState s = run.trainer.state();
+  REQUIRE(s.best_at >= 0);
+  CHECK(s.best_success >= 0.9);  // the learner reaches it within 1500 steps (test above)
+  auto& store = run.learner.model().store;
+  std::vector<VectorX<float>> handed_over;
+  for (int g = 0; g < store.num_groups(); ++g) handed_over.push_back(store.values(g));
+
+  // Spoil the actor and evaluate: the best is still the earlier evaluation.
+  store.values(store.require_group(groups::actor)).setZero();
+  CHECK(run.trainer.evaluate_now() < s.best_success);
+  run.trainer.save(dir.string());
+  ReachRun resumed(1, tc);
+  resumed.trainer.resume(dir.string());
+  for (ReachRun* r : {&run, &resumed}) {
+    r->trainer.run();  // no budget left: it only hands over
+    CHECK(r->trainer.state().restored_best);
+    for (int g = 0; g < store.num_groups(); ++g) CHECK(r->learner.model().store.values(g) == handed_over[std::size_t(g)]);
+  }
+  std::filesystem::remove_all(dir);
+
+  tc.restore_best = false;
+  tc.checkpoint_dir.clear();
+  ReachRun plain(1, tc);
+  plain.trainer.run();
+  plain.learner.model().store.values(store.require_group(groups::actor)).setZero();
+  plain.trainer.evaluate_now();
+  plain.trainer.run();
+  CHECK_FALSE(plain.trainer.state().restored_best);
+  CHECK(plain.learner.model().store.values(store.require_group(groups::actor)).isZero());
+}

@@ -158,6 +158,8 @@ int main(int argc, char** argv) {
   run->add_option("--ratio", ratio, "ablation: distillation updates per RL update (u_ID / u_RL)")->check(CLI::NonNegativeNumber);
   run->add_option("--sampling", sampling, "ablation: balanced | proportional");
   run->add_option("--loss", loss, "ablation: reverse_kl | forward_kl | nll | mse");
+  std::string label;
+  run->add_option("--label", label, "how summaries and pictures name this run (default: the method), e.g. for an ablation");
   run->add_option("--out", out, "run directory (default runs/<method>-<suite>-s<seed>)");
   run->add_flag("--print-config", print_config, "print the full configuration as JSON and exit");
 
@@ -218,8 +220,9 @@ int main(int argc, char** argv) {
     if (offline) config["data"] = data;
     if (out.empty()) out = "runs/" + method + "-" + suite_name + "-s" + std::to_string(seed);
 
-    const RunReport report = offline ? run_offline_method(method, suite, cfg, baselines, config, seed, out, data)
-                                     : run_online(method, suite, cfg, baselines, config, seed, out);
+    RunReport report = offline ? run_offline_method(method, suite, cfg, baselines, config, seed, out, data)
+                               : run_online(method, suite, cfg, baselines, config, seed, out);
+    report.label = label;
     write_report(report, out);
     print_matrix(report);
     double wall = 0;

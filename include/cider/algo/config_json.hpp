@@ -86,6 +86,7 @@ inline json to_json(const TrainerConfig& c) {
           {"learning_starts", c.learning_starts},   {"eval_interval", c.eval_interval},
           {"eval_episodes", c.eval_episodes},       {"success_threshold", c.success_threshold},
           {"success_streak", c.success_streak},     {"bootstrap_into_takeover", c.bootstrap_into_takeover},
+          {"restore_best", c.restore_best},
           {"stop_on_success", c.stop_on_success},   {"online_capacity", c.online_capacity},
           {"demo_capacity", c.demo_capacity},       {"log_interval", c.log_interval},
           {"checkpoint_dir", c.checkpoint_dir},     {"checkpoint_interval", c.checkpoint_interval}};
@@ -103,6 +104,7 @@ inline TrainerConfig trainer_config_from_json(const json& j, const std::string& 
       .read("success_streak", c.success_streak)
       .read("stop_on_success", c.stop_on_success)
       .read("bootstrap_into_takeover", c.bootstrap_into_takeover)
+      .read("restore_best", c.restore_best)
       .read("online_capacity", c.online_capacity)
       .read("demo_capacity", c.demo_capacity)
       .read("log_interval", c.log_interval)

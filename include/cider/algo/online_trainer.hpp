@@ -37,6 +37,12 @@ struct TrainerConfig {
   // the Bullet socket insertion it learned to press on the fixture until the operator inserted
   // the plug (docs/results.md).
   bool bootstrap_into_takeover = false;
+  // A run that ends without meeting the criterion hands over the parameters of its best periodic
+  // evaluation (the later one on ties) when they scored higher than the last: online RL on
+  // contact-rich tasks swings between evaluations, and the last policy is then the deployable one
+  // by accident. The periodic evaluations use other episodes than a success matrix's
+  // evaluation sets, so this is model selection on held-out episodes.
+  bool restore_best = true;
   Eigen::Index online_capacity = 200000;
   Eigen::Index demo_capacity = 100000;
   long long log_interval = 1000;    // env steps between progress lines (0: silent)
@@ -64,6 +70,9 @@ struct TrainerState {
   bool demonstrations_done = false;
   bool solved = false;
   long long solved_at = -1;  // env steps when the criterion was first met
+  double best_success = -1;  // best periodic evaluation so far ...
+  long long best_at = -1;    // ... and its env steps
+  bool restored_best = false;  // the run ended by restoring the parameters of best_at
   long long next_eval = 0, next_checkpoint = 0;
   int streak = 0;  // consecutive evaluations at or above the threshold
   std::vector<EvalPoint> curve;
@@ -85,6 +94,9 @@ inline json to_json(const TrainerState& state) {
           {"demonstration_transitions", state.demonstration_transitions},
           {"solved", state.solved},
           {"solved_at", state.solved_at},
+          {"best_success", state.best_success},
+          {"best_at", state.best_at},
+          {"restored_best", state.restored_best},
           {"next_eval", state.next_eval},
           {"next_checkpoint", state.next_checkpoint},
           {"streak", state.streak},
@@ -103,6 +115,9 @@ inline TrainerState trainer_state_from_json(const json& j, const std::string& wh
   s.demonstration_transitions = json_get<long long>(j, "demonstration_transitions", where);
   s.solved = json_get<bool>(j, "solved", where);
   s.solved_at = json_get<long long>(j, "solved_at", where);
+  s.best_success = json_get<double>(j, "best_success", where);
+  s.best_at = json_get<long long>(j, "best_at", where);
+  s.restored_best = json_get<bool>(j, "restored_best", where);
   s.next_eval = json_get<long long>(j, "next_eval", where);
   s.next_checkpoint = json_get<long long>(j, "next_checkpoint", where);
   s.streak = json_get<int>(j, "streak", where);
@@ -157,6 +172,9 @@ class OnlineTrainer {
         while (state_.next_checkpoint <= state_.env_steps) state_.next_checkpoint += config_.checkpoint_interval;
       }
     }
+    if (config_.restore_best && !state_.solved && !state_.restored_best && !state_.curve.empty() &&
+        state_.curve.back().success < state_.best_success)
+      restore_best();
     state_.wall_seconds = elapsed();
     if (!config_.checkpoint_dir.empty()) save(config_.checkpoint_dir);
     return state_;
@@ -169,6 +187,13 @@ class OnlineTrainer {
     state_.eval_episodes += r.episodes;
     state_.curve.push_back({state_.env_steps, r.success_rate()});
     state_.streak = r.success_rate() >= config_.success_threshold ? state_.streak + 1 : 0;
+    if (config_.restore_best && r.success_rate() >= state_.best_success) {
+      state_.best_success = r.success_rate();
+      state_.best_at = state_.env_steps;
+      const ParamStore<T>& store = learner_.model().store;
+      best_.resize(std::size_t(store.num_groups()));
+      for (int g = 0; g < store.num_groups(); ++g) best_[std::size_t(g)] = store.values(g);
+    }
     if (!state_.solved && state_.streak >= config_.success_streak) {
       state_.solved = true;
       state_.solved_at = state_.env_steps;
@@ -182,6 +207,8 @@ class OnlineTrainer {
     learner_.save(w);
     online_.save(w, "replay/online");
     demo_.save(w, "replay/demo");
+    const ParamStore<T>& store = learner_.model().store;
+    for (std::size_t g = 0; g < best_.size(); ++g) w.add(best_tensor(store, int(g)), Shape{std::size_t(best_[g].size())}, best_[g].data());
     json& m = w.meta();
     m["trainer"] = to_json(state_);
     w.commit();
@@ -195,7 +222,19 @@ class OnlineTrainer {
     online_.stage_restore(r, restore, "replay/online");
     demo_.stage_restore(r, restore, "replay/demo");
     TrainerState s = trainer_state_from_json(json_member(r.meta(), "trainer", "checkpoint meta"), "checkpoint meta.trainer");
-    restore.on_commit([this, s] { state_ = s; });
+    std::vector<VectorX<T>> best;
+    if (s.best_at >= 0 && config_.restore_best) {
+      const ParamStore<T>& store = learner_.model().store;
+      for (int g = 0; g < store.num_groups(); ++g) {
+        VectorX<T> v(store.values(g).size());
+        r.copy_to(best_tensor(store, g), Shape{std::size_t(v.size())}, v.data(), "OnlineTrainer");
+        best.push_back(std::move(v));
+      }
+    }
+    restore.on_commit([this, s, best] {
+      state_ = s;
+      best_ = best;
+    });
     restore.commit();
   }
 
@@ -227,6 +266,17 @@ class OnlineTrainer {
     env_.set_operator(attached ? attached : operator_);
     state_.demonstrations_done = true;
     state_.demonstration_transitions = demo_.size();
+  }
+
+  static std::string best_tensor(const ParamStore<T>& store, int g) { return "trainer/best/" + store.group_at(g).name; }
+
+  void restore_best() {
+    ParamStore<T>& store = learner_.model().store;
+    for (int g = 0; g < store.num_groups(); ++g) store.values(g) = best_.at(std::size_t(g));
+    state_.restored_best = true;
+    if (log_ && config_.log_interval > 0)
+      *log_ << "[" << env_.name() << "] criterion not met: restored the parameters of the evaluation at step " << state_.best_at
+            << " (success " << state_.best_success << ", last " << state_.curve.back().success << ")\n";
   }
 
   template <class Elapsed>
@@ -294,6 +344,7 @@ class OnlineTrainer {
   ReplayBuffer online_, demo_;
   PolicyRunner<T> runner_;
   TrainerState state_;
+  std::vector<VectorX<T>> best_;  // parameters of every group at state_.best_at
   AfterLearnerStep after_step_;
 };
 

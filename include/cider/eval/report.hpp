@@ -50,6 +50,8 @@ struct StageRecord {
 // One run of one method on one task sequence.
 struct RunReport {
   std::string method;
+  std::string label;  // how summaries and pictures name the run (e.g. an ablation); empty: method
+  const std::string& name() const { return label.empty() ? method : label; }
   json config = json::object();
   std::vector<std::uint64_t> seeds;
   std::string library_version = CIDER_VERSION_STRING;
@@ -179,6 +181,7 @@ inline json to_json(const RunReport& r) {
   json j = {{"schema", "cider.run_report"},
             {"schema_version", 1},
             {"method", r.method},
+            {"label", r.label},
             {"library_version", r.library_version},
             {"build", r.build},
             {"seeds", r.seeds},
@@ -239,6 +242,7 @@ inline RunReport run_report_from_json(const json& j, const std::string& where = 
   if (version != 1) throw std::runtime_error(where + ": field 'schema_version': expected 1, found " + std::to_string(version));
   RunReport r;
   r.method = json_get<std::string>(j, "method", where);
+  if (j.contains("label")) r.label = json_get<std::string>(j, "label", where);
   r.library_version = json_get<std::string>(j, "library_version", where);
   r.build = json_member(j, "build", where);
   r.seeds = json_get<std::vector<std::uint64_t>>(j, "seeds", where);
@@ -297,18 +301,18 @@ inline RunReport run_report_from_json(const json& j, const std::string& where = 
 // the stage learning curves (with dashed single-task references when present).
 inline std::string success_matrix_svg(const RunReport& r) {
   svg::HeatmapOptions o;
-  o.title = (r.method.empty() ? std::string("Success matrix") : r.method + ": success matrix");
+  o.title = (r.name().empty() ? std::string("Success matrix") : r.name() + ": success matrix");
   return svg::success_matrix_heatmap(r.success, r.task_names, o);
 }
 
 inline std::string stage_average_svg(const RunReport& r) {
   svg::Series s;
-  s.name = r.method;
+  s.name = r.name();
   for (int k = 0; k < r.success.completed_stages(); ++k) {
     s.y.push_back(r.success.stage_average(k));
     s.y_std.push_back(r.success.stage_average_std(k));
   }
-  return svg::stage_average_chart({s}, r.method + ": average success over seen tasks");
+  return svg::stage_average_chart({s}, r.name() + ": average success over seen tasks");
 }
 
 // Without reference curves one chart of every stage's curve; with them one panel per task
@@ -322,7 +326,7 @@ inline std::string learning_curves_svg(const RunReport& r) {
   if (r.reference_curves.empty()) {
     std::vector<svg::Series> series;
     for (std::size_t k = 0; k < r.stages.size(); ++k) series.push_back(stage_series(k, "Stage " + std::to_string(k + 1) + ": " + r.task_names[k]));
-    return svg::learning_curves_chart(series, r.method + ": learning curves", x_label);
+    return svg::learning_curves_chart(series, r.name() + ": learning curves", x_label);
   }
   std::vector<std::string> panels;
   for (std::size_t k = 0; k < r.stages.size(); ++k) {
@@ -333,9 +337,9 @@ inline std::string learning_curves_svg(const RunReport& r) {
     o.width = 440;
     o.height = 330;
     o.legend_below = true;
-    panels.push_back(svg::line_chart({stage_series(k, r.method), {"Single-task (from scratch)", ref.steps, ref.success, {}, 6, true}}, o));
+    panels.push_back(svg::line_chart({stage_series(k, r.name()), {"Single-task (from scratch)", ref.steps, ref.success, {}, 6, true}}, o));
   }
-  return svg::arrange(panels, 3, r.method + ": learning curves against single-task references");
+  return svg::arrange(panels, 3, r.name() + ": learning curves against single-task references");
 }
 
 // Writes dir/report.json, dir/success_matrix.svg, dir/stage_average.svg and
@@ -404,7 +408,7 @@ inline json mean_std_json(const MeanStd& m) { return {{"mean", number_or_null(m.
 
 }  // namespace detail
 
-// Summarises runs grouped by method (in order of first appearance); all runs must share the
+// Summarises runs grouped by name() (label, else method; in order of first appearance); all runs must share the
 // task sequence. Spreads are std over seeds for methods with several runs, else over the
 // evaluation sets of the single run (the paper's table); `spread` in the table says which.
 // The final average's interval is a percentile bootstrap over the same values.
@@ -414,14 +418,14 @@ inline Summary summarize(const std::vector<RunReport>& runs, const BootstrapOpti
   for (std::size_t n = 0; n < runs.size(); ++n) {
     validate(runs[n]);
     if (runs[n].task_names != runs[0].task_names)
-      throw std::invalid_argument("summarize: runs[" + std::to_string(n) + "] (" + runs[n].method +
+      throw std::invalid_argument("summarize: runs[" + std::to_string(n) + "] (" + runs[n].name() +
                                   ") has a different task sequence from runs[0]");
   }
   std::vector<std::string> methods;
   std::map<std::string, std::vector<const RunReport*>> by_method;
   for (const RunReport& r : runs) {
-    if (by_method.find(r.method) == by_method.end()) methods.push_back(r.method);
-    by_method[r.method].push_back(&r);
+    if (by_method.find(r.name()) == by_method.end()) methods.push_back(r.name());
+    by_method[r.name()].push_back(&r);
   }
   const std::vector<std::string>& tasks = runs[0].task_names;
   const int T = int(tasks.size());

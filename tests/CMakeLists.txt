@@ -17,3 +17,26 @@ endforeach()
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/consumer/CMakeLists.txt)
   add_subdirectory(consumer)
 endif()
+
+# The user guide's examples: every docs/snippets/<name>.cpp is built as snippet_<name> and run as
+# the test snippet:<name> (in its own working directory), so the guide cannot drift from the code.
+file(GLOB CIDER_SNIPPET_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/docs/snippets/*.cpp)
+foreach(source ${CIDER_SNIPPET_SOURCES})
+  get_filename_component(name ${source} NAME_WE)
+  add_executable(snippet_${name} ${source})
+  target_link_libraries(snippet_${name} PRIVATE cider::cider cider_local_flags)
+  set(snippet_dir ${CMAKE_CURRENT_BINARY_DIR}/snippets/${name})
+  file(MAKE_DIRECTORY ${snippet_dir})
+  add_test(NAME snippet:${name} COMMAND snippet_${name} WORKING_DIRECTORY ${snippet_dir})
+  set_tests_properties(snippet:${name} PROPERTIES TIMEOUT 120 LABELS snippet)
+endforeach()
+# The guide's C++ blocks must be excerpts of those programs.
+find_package(Python3 COMPONENTS Interpreter QUIET)
+if(Python3_Interpreter_FOUND)
+  add_test(NAME snippet:guide_excerpts
+    COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/docs/snippets/check_excerpts.py
+      ${PROJECT_SOURCE_DIR}/docs/user-guide.md ${PROJECT_SOURCE_DIR}/docs/snippets)
+  set_tests_properties(snippet:guide_excerpts PROPERTIES LABELS snippet)
+else()
+  message(STATUS "python3 not found: the test snippet:guide_excerpts is not registered")
+endif()

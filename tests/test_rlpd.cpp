@@ -102,6 +102,45 @@ TEST_CASE("replay buffer: ring capacity, fields kept apart, images scaled to [0,
                        doctest::Contains("NaN"), std::invalid_argument);
 }
 
+TEST_CASE("replay buffer: restoring into another capacity keeps every live transition, or refuses") {
+  const ObservationSpec spec{3, {}};
+  const auto fill = [&](ReplayBuffer& b, int n) {
+    for (int i = 0; i < n; ++i) b.add(make_obs(spec, float(i)), Vector::Zero(2), 0, make_obs(spec, float(i + 1)), false, false, false);
+  };
+  const auto dir = std::filesystem::temp_directory_path() / ("cider_ring_" + std::to_string(::getpid()));
+  ReplayBuffer partial(spec, 2, 4), wrapped(spec, 2, 4);
+  fill(partial, 3);
+  fill(wrapped, 6);
+  CHECK(wrapped.last_index() == 1);  // transition 5 went to slot 1
+  wrapped.set_terminated(wrapped.last_index());
+  CHECK(wrapped.terminated()(1));
+  CHECK_THROWS_AS(wrapped.set_terminated(4), std::out_of_range);
+  {
+    CheckpointWriter w(dir);
+    partial.save(w, "partial");
+    wrapped.save(w, "wrapped");
+    w.commit();
+  }
+  const CheckpointReader r(dir);
+  ReplayBuffer bigger(spec, 2, 8);
+  CheckpointRestore ok(r);
+  bigger.stage_restore(r, ok, "partial");
+  ok.commit();
+  fill(bigger, 2);  // lands after the three restored transitions
+  CHECK(bigger.size() == 5);
+  CHECK(bigger.states()(0, 2) == 2.0f);
+  CHECK(bigger.states()(0, 3) == 0.0f);
+  CheckpointRestore refused(r);
+  CHECK_THROWS_WITH(bigger.stage_restore(r, refused, "wrapped"), doctest::Contains("cannot be restored into capacity 8"));
+  ReplayBuffer same(spec, 2, 4);
+  CheckpointRestore again(r);
+  same.stage_restore(r, again, "wrapped");
+  again.commit();
+  CHECK(same.states() == wrapped.states());
+  CHECK(same.terminated() == wrapped.terminated());
+  std::filesystem::remove_all(dir);
+}
+
 TEST_CASE("symmetric sampling takes half the batch from each buffer, or all from the non-empty one") {
   const ObservationSpec spec{1, {}};
   ReplayBuffer online(spec, 1, 100), demo(spec, 1, 100);

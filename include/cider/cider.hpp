@@ -40,7 +40,9 @@
 
 #include "cider/algo/actor_critic.hpp"
 #include "cider/algo/baselines/ewc.hpp"
+#include "cider/algo/baselines/expert_run.hpp"
 #include "cider/algo/baselines/offline.hpp"
+#include "cider/algo/baselines/offline_report.hpp"
 #include "cider/algo/config_json.hpp"
 #include "cider/algo/continual_config_json.hpp"
 #include "cider/algo/continual_report.hpp"

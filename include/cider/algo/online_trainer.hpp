@@ -32,7 +32,7 @@ struct TrainerConfig {
   int success_streak = 2;           // ... in this many consecutive evaluations
   bool stop_on_success = true;
   // false: the policy's own transition into an operator takeover is stored in the online buffer as
-  // terminal (reward 0, no bootstrap), so the operator's recovery is not credited to the policy's
+  // terminal (its reward kept, no bootstrap), so the operator's recovery is not credited to the policy's
   // action. With true (plain bootstrapping) a policy can earn value by provoking takeovers: on
   // the Bullet socket insertion it learned to press on the fixture until the operator inserted
   // the plug (docs/results.md).
@@ -158,6 +158,7 @@ class OnlineTrainer {
     const auto start = std::chrono::steady_clock::now();
     const double wall_before = state_.wall_seconds;
     auto elapsed = [&] { return wall_before + std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
+    if (state_.env_steps < config_.max_env_steps) state_.restored_best = false;  // more training: hand over again at the end
     if (!state_.demonstrations_done) collect_demonstrations();
     if (config_.eval_interval > 0 && state_.curve.empty()) evaluate_now();  // the starting point of the curve (forward transfer)
     while (state_.env_steps < config_.max_env_steps && !(state_.solved && config_.stop_on_success)) {

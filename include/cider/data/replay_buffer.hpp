@@ -158,16 +158,24 @@ class ReplayBuffer {
     w.add_scalar(p + "cursor", std::int64_t(next_));
     w.add_scalar(p + "size", std::int64_t(size_));
     w.add_scalar(p + "added", std::int64_t(added_));
+    w.add_scalar(p + "capacity", std::int64_t(capacity()));
   }
   // Stages a restore from a CheckpointReader into `restore` (a CheckpointRestore): checked now,
-  // applied on restore.commit(). The buffer must have been made with the same spec and capacity.
+  // applied on restore.commit(). The buffer must have the same spec, and the same capacity if the
+  // saved ring had wrapped (otherwise at least its size).
   template <class Reader, class Restore>
   void stage_restore(const Reader& r, Restore& restore, const std::string& prefix) {
     const std::string p = prefix.empty() ? "" : prefix + "/";
     const std::string owner = "replay buffer '" + prefix + "'";
     const auto size = r.template scalar<std::int64_t>(p + "size", owner);
-    const auto cursor = r.template scalar<std::int64_t>(p + "cursor", owner);
+    auto cursor = r.template scalar<std::int64_t>(p + "cursor", owner);
     const auto added = r.template scalar<std::int64_t>(p + "added", owner);
+    const auto saved_capacity = r.template scalar<std::int64_t>(p + "capacity", owner);
+    // A ring that has wrapped keeps its order only in the same capacity; one that has not can grow.
+    if (added > size && saved_capacity != capacity())
+      throw std::runtime_error(owner + ": a full ring saved with capacity " + std::to_string(saved_capacity) +
+                               " cannot be restored into capacity " + std::to_string(capacity()));
+    if (added == size && size < capacity()) cursor = size;
     if (size < 0 || size > capacity() || cursor < 0 || cursor >= capacity())
       throw std::runtime_error(owner + ": size " + std::to_string(size) + " or cursor " + std::to_string(cursor) +
                                " does not fit capacity " + std::to_string(capacity()));

@@ -53,6 +53,6 @@ printf '%s\n' "${queue[@]:1}" | xargs -P "$jobs" -I{} bash -c 'run {}'
 printf '%s\n' "bc-s1 --method bc" "td3bc-s1 --method td3bc" "sac_offline-s1 --method sac_offline" "discorl-s1 --method discorl" |
   xargs -P "$jobs" -I{} bash -c 'run {} --seed 1 --data experts-s1'
 
-"$bin" summary cider-s* finetune-s* replay-s1 ewc-s1 experts-s1 bc-s1 td3bc-s1 sac_offline-s1 discorl-s1 --out summary-methods
-"$bin" summary cider-s1 ablation-routing-* ablation-sampling-* --out summary-ablations
-for group in order-345612 order-142536 init ratio loss; do "$bin" summary ablation-$group-* --out summary-$group; done
+"$bin" summary cider-s*/ finetune-s*/ replay-s1 ewc-s1 experts-s1 bc-s1 td3bc-s1 sac_offline-s1 discorl-s1 --out summary-methods
+"$bin" summary cider-s1 ablation-routing-*/ ablation-sampling-*/ --out summary-ablations
+for group in order-345612 order-142536 init ratio loss; do "$bin" summary ablation-$group*/ --out summary-$group; done

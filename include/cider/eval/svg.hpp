@@ -23,10 +23,11 @@
 
 namespace cider::svg {
 
-// Okabe & Ito's colour-blind-safe palette, ordered for contrast on white (yellow last).
+// Okabe & Ito's colour-blind-safe palette, ordered for contrast on white (yellow last), then four
+// of Paul Tol's muted colours, so that up to twelve series (the protocol's nine methods) differ.
 inline const std::vector<std::string>& palette() {
-  static const std::vector<std::string> colours = {"#0072B2", "#D55E00", "#009E73", "#CC79A7",
-                                                   "#E69F00", "#56B4E9", "#000000", "#F0E442"};
+  static const std::vector<std::string> colours = {"#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9",
+                                                   "#000000", "#F0E442", "#882255", "#999933", "#44AA99", "#777777"};
   return colours;
 }
 

@@ -26,7 +26,9 @@ void fill(ReplayBuffer& buf, int n, std::mt19937_64& rng) {
 }
 
 // GEMM FLOPs of one learner step, counted layer by layer (forward 2*B*in*out per linear layer;
-// backward dW the same where the stream trains the layer, dX where a gradient must flow on).
+// backward dW the same where the stream trains the layer, dX where a gradient must flow on). A
+// critic's first layer reads (features; action) as two column blocks of its weight
+// (linear_concat), so its dX covers only the part that takes a gradient.
 double learner_step_flops(int trunk) {
   const double b = kBatch, h = kHidden, z = trunk > 0 ? trunk : kObs;
   auto lin = [&](double in, double out) { return 2 * b * in * out; };
@@ -37,10 +39,10 @@ double learner_step_flops(int trunk) {
   const double critic_update = (2 * enc + pol + critic)            // TD target: encoders, policy, target critics
                                + (enc + critic)                    // forward
                                + critic                            // dW of both critics
-                               + 2 * q_rest + (trunk > 0 ? 2 * q1 : 0)  // dX (layer 1 only to reach the encoder)
+                               + 2 * q_rest + (trunk > 0 ? 2 * lin(z, h) : 0)  // dX (layer 1: features only, to reach the encoder)
                                + enc;                              // dW of the encoder trunk
   const double actor_update = (enc + pol + critic)                 // forward
-                              + critic                             // dX through the critics to the action
+                              + 2 * (q_rest + lin(kAct, h))        // dX through the critics to the action only
                               + pol + (pol - lin(z, h));           // policy dW, dX (not into the frozen encoding)
   return 2 * critic_update + actor_update;
 }

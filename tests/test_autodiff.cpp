@@ -41,6 +41,49 @@ TEST_CASE("jacobian: matmul and linear") {
                   {random_matrix(3, 5, 3), random_matrix(5, 2, 4)});
   expect_jacobian([](Tape<double>&, const Vars& v) { return linear(v[0], v[1], v[2]); },
                   {random_matrix(3, 5, 5), random_matrix(5, 4, 6), random_matrix(3, 1, 7)});
+  // The bias gradient alone (row sums of the incoming gradient), and a batch of one.
+  const M w = random_matrix(3, 5, 5), x = random_matrix(5, 4, 6);
+  expect_jacobian([&](Tape<double>& t, const Vars& v) { return linear(t.constant(w), t.constant(x), v[0]); }, {random_matrix(3, 1, 7)});
+  expect_jacobian([](Tape<double>&, const Vars& v) { return linear(v[0], v[1], v[2]); },
+                  {random_matrix(3, 5, 5), random_matrix(5, 1, 6), random_matrix(3, 1, 7)});
+}
+
+TEST_CASE("jacobian: linear_concat, with every input or only some taking a gradient") {
+  // W (3 x (4 + 2)), x1 (4 x 5), x2 (2 x 5), b (3 x 1).
+  const M w = random_matrix(3, 6, 50), x1 = random_matrix(4, 5, 51), x2 = random_matrix(2, 5, 52), b = random_matrix(3, 1, 53);
+  expect_jacobian([](Tape<double>&, const Vars& v) { return linear_concat(v[0], v[1], v[2], v[3]); }, {w, x1, x2, b});
+  // Only x2 takes a gradient (the critic's first layer in the actor update): W, x1, b constants.
+  expect_jacobian([&](Tape<double>& t, const Vars& v) { return linear_concat(t.constant(w), t.constant(x1), v[0], t.constant(b)); },
+                  {x2});
+  // Only x1; and only the parameters (the critic update without an encoder).
+  expect_jacobian([&](Tape<double>& t, const Vars& v) { return linear_concat(t.constant(w), v[0], t.constant(x2), t.constant(b)); },
+                  {x1});
+  expect_jacobian([&](Tape<double>& t, const Vars& v) { return linear_concat(v[0], t.constant(x1), t.constant(x2), v[1]); }, {w, b});
+
+  // Same value and gradients as linear on the concatenation, and no gradient for a constant part.
+  Tape<double> t;
+  const V wv = t.variable(w), x1v = t.constant(x1), x2v = t.variable(x2), bv = t.variable(b);
+  const V y = linear_concat(wv, x1v, x2v, bv);
+  M x12(6, 5);
+  x12 << x1, x2;
+  const M expected = (w * x12).colwise() + b.col(0);
+  CHECK((y.value() - expected).cwiseAbs().maxCoeff() < 1e-12);
+  const M seed = random_matrix(3, 5, 54);
+  t.backward(y, seed);
+  CHECK((t.grad(wv) - seed * x12.transpose()).cwiseAbs().maxCoeff() < 1e-12);
+  CHECK((t.grad(x2v) - w.rightCols(2).transpose() * seed).cwiseAbs().maxCoeff() < 1e-12);
+  CHECK((t.grad(bv) - seed.rowwise().sum()).cwiseAbs().maxCoeff() < 1e-12);
+  CHECK_FALSE(t.node(x1v.id).has_grad);
+
+  // Blocked GEMM sizes (the float path of a 256-wide critic layer, scaled down) agree with linear.
+  Tape<float> tf;
+  const Matrix<float> wf = random_matrix(40, 70, 55).cast<float>(), af = random_matrix(64, 33, 56).cast<float>(),
+                      cf = random_matrix(6, 33, 57).cast<float>(), bf = random_matrix(40, 1, 58).cast<float>();
+  Matrix<float> acf(70, 33);
+  acf << af, cf;
+  const auto yf = linear_concat(tf.constant(wf), tf.constant(af), tf.constant(cf), tf.constant(bf)).value();
+  const auto yl = linear(tf.constant(wf), tf.constant(acf), tf.constant(bf)).value();
+  CHECK((yf - yl).cwiseAbs().maxCoeff() < 1e-4f);
 }
 
 TEST_CASE("jacobian: broadcast of scalar, column and row") {
@@ -133,6 +176,16 @@ TEST_CASE("jacobian: layer_norm and layer_norm_tanh") {
                   {random_matrix(5, 3, 22, -2, 2), random_matrix(5, 1, 23), random_matrix(5, 1, 24)});
   expect_jacobian([](Tape<double>&, const Vars& v) { return layer_norm_tanh(v[0], v[1], v[2]); },
                   {random_matrix(5, 3, 22, -2, 2), random_matrix(5, 1, 23), random_matrix(5, 1, 24)});
+  // Only the input, or only scale and bias, taking a gradient (a frozen or an input-less layer).
+  {
+    const M x = random_matrix(5, 3, 22, -2, 2), gm = random_matrix(5, 1, 23), bt = random_matrix(5, 1, 24);
+    for (const bool with_tanh : {false, true}) {
+      auto ln = [with_tanh](V a, V b, V c) { return with_tanh ? layer_norm_tanh(a, b, c) : layer_norm(a, b, c); };
+      expect_jacobian([&](Tape<double>& t, const Vars& v) { return ln(v[0], t.constant(gm), t.constant(bt)); }, {x});
+      expect_jacobian([&](Tape<double>& t, const Vars& v) { return ln(t.constant(x), v[0], v[1]); }, {gm, bt});
+      expect_jacobian([&](Tape<double>& t, const Vars& v) { return ln(t.constant(x), t.constant(gm), v[0]); }, {bt});
+    }
+  }
   {
     Tape<double> t;
     const M x = random_matrix(4, 3, 26), gm = random_matrix(4, 1, 27), bt = random_matrix(4, 1, 28);
@@ -210,6 +263,13 @@ TEST_CASE("shape mismatches name the op and both shapes") {
   CHECK_THROWS_WITH_AS(a + b, "add: shapes 3x4 and 3x5 differ", std::invalid_argument);
   CHECK_THROWS_AS(matmul(a, b), std::invalid_argument);
   CHECK_THROWS_AS(slice_rows(a, 2, 2), std::invalid_argument);
+  auto w = t.constant(Matrix<float>::Zero(2, 7));
+  auto bias = t.constant(Matrix<float>::Zero(2, 1));
+  CHECK_THROWS_WITH_AS(linear_concat(w, a, a, bias),
+                       "linear_concat: weight 2x7, inputs 3x4 and 3x4, bias 2x1 do not fit (expected weight out x (in1 + in2), "
+                       "inputs in1 x batch and in2 x batch, bias out x 1)",
+                       std::invalid_argument);
+  CHECK_THROWS_AS(linear_concat(w, a, b, bias), std::invalid_argument);
   CHECK_THROWS_AS(t.backward(a), std::invalid_argument);
 }
 

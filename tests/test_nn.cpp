@@ -41,6 +41,39 @@ TEST_CASE("MLP of the paper's actor size has the expected parameter count, in on
   CHECK(mlp.out_features() == 256);
 }
 
+TEST_CASE("MLP on two inputs equals the MLP on their concatenation, value and gradients") {
+  const MlpConfig configs[] = {{{5, 4}, true, Activation::Tanh, 1},
+                               {{5}, false, Activation::Relu, 2},
+                               {{5}, true, Activation::Identity, 0},
+                               {{}, true, Activation::Tanh, 3}};
+  const M x1 = random_matrix(3, 4, 60), x2 = random_matrix(2, 4, 61);
+  M x12(5, 4);
+  x12 << x1, x2;
+  for (const MlpConfig& config : configs) {
+    ParamStore<double> store;
+    std::mt19937_64 rng(4);
+    Mlp<double> mlp(store, "g", "m", 5, config, rng);
+    store.zero_grad(0);
+    Tape<double> t;
+    t.reset(GroupMask::all());
+    const Var<double> a = t.variable(x1), b = t.variable(x2);
+    const Var<double> y = mlp.forward(t, store, a, b);
+    const M seed = random_matrix(y.rows(), y.cols(), 62);
+    t.backward(y, seed);
+    const M y_split = y.value(), da = t.grad(a), db = t.grad(b), dw_split = store.grads(0);
+    store.zero_grad(0);
+    t.reset(GroupMask::all());
+    const Var<double> ab = t.variable(x12);
+    const Var<double> y_cat = mlp.forward(t, store, ab);
+    t.backward(y_cat, seed);
+    INFO("hidden layers " << config.hidden.size() << ", out " << config.out);
+    CHECK((y_split - y_cat.value()).cwiseAbs().maxCoeff() < 1e-12);
+    CHECK((da - t.grad(ab).topRows(3)).cwiseAbs().maxCoeff() < 1e-12);
+    CHECK((db - t.grad(ab).bottomRows(2)).cwiseAbs().maxCoeff() < 1e-12);
+    CHECK((dw_split - store.grads(0)).cwiseAbs().maxCoeff() < 1e-12);
+  }
+}
+
 TEST_CASE("encoder, policy and critic compose; parameter gradients match finite differences") {
   ParamStore<double> store;
   std::mt19937_64 rng(3);

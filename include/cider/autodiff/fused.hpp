@@ -13,31 +13,46 @@ namespace fused_detail {
 
 template <class T> constexpr T half_log_two_pi() { return T(0.91893853320467274178); }
 
-// Shared by layer_norm and layer_norm_tanh (index[0] = 1: the output went through tanh).
+// Shared by layer_norm and layer_norm_tanh (index[0] = 1: the output went through tanh). One pass
+// over the columns computes every gradient the inputs take; n.scratch holds the current column's
+// gradient before the optional tanh (column 0) and the sums for gamma and beta (columns 1, 2).
 template <class T> void layer_norm_bw(Tape<T>& t, Node<T>& n) {
+  using Map = typename Tape<T>::Map;
   const int x = n.inputs[0], gamma = n.inputs[1], beta = n.inputs[2];
   const bool fused_tanh = n.index[0] == 1;
-  // Gradient with respect to the normalised-and-scaled value, before the optional tanh.
-  if (fused_tanh) n.scratch = (t.grad_in(n).array() * (T(1) - t.value(n.id).array().square())).matrix();
-  const typename Tape<T>::ConstMap g_mat = fused_tanh ? typename Tape<T>::ConstMap(n.scratch.data(), n.rows, n.cols) : t.grad_in(n);
-  const auto g = g_mat.array();
+  const bool want_gamma = t.wants_grad(gamma), want_beta = t.wants_grad(beta);
+  const auto g_in = t.grad_in(n);
+  const auto y = t.value(n.id);
   const Matrix<T>& xhat = n.aux;
-  if (t.wants_grad(gamma)) t.accumulate(gamma, (g * xhat.array()).rowwise().sum().matrix());
-  if (t.wants_grad(beta)) t.accumulate(beta, g.rowwise().sum().matrix());
-  // dx = inv_std * (gg - mean(gg) - xhat * mean(gg * xhat)) per column, with gg = g * gamma.
   const auto gam = t.value(gamma).col(0).array();
   const T inv_d = T(1) / T(n.rows);
-  t.accumulate_with(x, [&](typename Tape<T>::Map dx, bool assign) {
+  n.scratch.resize(n.rows, 3);
+  auto g = n.scratch.col(0).array();
+  auto dgamma = n.scratch.col(1).array();
+  auto dbeta = n.scratch.col(2).array();
+  dgamma.setZero();
+  dbeta.setZero();
+  auto pass = [&](Map* dx, bool assign) {
     for (Eigen::Index c = 0; c < n.cols; ++c) {
-      const auto gg = g.col(c) * gam;
+      if (fused_tanh) g = g_in.col(c).array() * (T(1) - y.col(c).array().square());
+      else g = g_in.col(c).array();
       const auto xh = xhat.col(c).array();
+      if (want_gamma) dgamma += g * xh;
+      if (want_beta) dbeta += g;
+      if (!dx) continue;
+      // dx = inv_std * (gg - mean(gg) - xhat * mean(gg * xhat)), with gg = g * gamma.
+      const auto gg = g * gam;
       const T m1 = gg.sum() * inv_d;
       const T m2 = (gg * xh).sum() * inv_d;
       const T inv_std = n.aux2(0, c);
-      if (assign) dx.col(c).array() = inv_std * (gg - m1 - xh * m2);
-      else dx.col(c).array() += inv_std * (gg - m1 - xh * m2);
+      if (assign) dx->col(c).array() = inv_std * (gg - m1 - xh * m2);
+      else dx->col(c).array() += inv_std * (gg - m1 - xh * m2);
     }
-  });
+  };
+  if (t.wants_grad(x)) t.accumulate_with(x, [&](Map dx, bool assign) { pass(&dx, assign); });
+  else pass(nullptr, false);
+  if (want_gamma) t.accumulate(gamma, n.scratch.col(1));
+  if (want_beta) t.accumulate(beta, n.scratch.col(2));
 }
 
 template <class T> void squash_action_bw(Tape<T>& t, Node<T>& n) {
@@ -168,11 +183,11 @@ SquashedSample<T> squashed_gaussian_sample(Var<T> mu, Var<T> log_std, Var<T> eps
   const auto e = t.value(eps).array();
   const auto u = t.value(mu).array() + t.node(action_id).aux.array();
   const T log2 = T(0.69314718055994530942);
-  t.out(lp) = (T(-0.5) * e.square() - t.value(log_std).array() - fused_detail::half_log_two_pi<T>() -
-               T(2) * (log2 - u - ops_detail::softplus(T(-2) * u)))
-                  .colwise()
-                  .sum()
-                  .matrix();
+  // Elementwise into a buffer, then summed: a column sum of the expression itself evaluates it
+  // about 7x slower (short columns).
+  lp.aux = T(-0.5) * e.square() - t.value(log_std).array() - fused_detail::half_log_two_pi<T>() -
+           T(2) * (log2 - u - ops_detail::softplus(T(-2) * u));
+  t.out(lp) = lp.aux.colwise().sum();
   return {{&t, action_id}, {&t, lp.id}};
 }
 
@@ -204,7 +219,8 @@ Var<T> gaussian_kl(Var<T> mu_p, Var<T> log_std_p, Var<T> mu_q, Var<T> log_std_q)
   const auto lp = t.value(log_std_p).array();
   const auto lq = t.value(log_std_q).array();
   const auto diff = (t.value(mu_p) - t.value(mu_q)).array();
-  t.out(n) = (lq - lp + ((T(2) * lp).exp() + diff.square()) * (T(-2) * lq).exp() * T(0.5) - T(0.5)).colwise().sum().matrix();
+  n.aux = (lq - lp + ((T(2) * lp).exp() + diff.square()) * (T(-2) * lq).exp() * T(0.5) - T(0.5)).matrix();
+  t.out(n) = n.aux.colwise().sum();  // buffered first, as in squashed_gaussian_sample
   return {&t, n.id};
 }
 

@@ -33,6 +33,18 @@ auto sigmoid(const Eigen::ArrayBase<Derived>& x) {
   return S(0.5) * ((S(0.5) * x).tanh() + S(1));
 }
 
+// Adds the row sums of g (rows x cols) to the gradient of node id (rows x 1), column by column:
+// contiguous vector adds, about twice as fast as Eigen's rowwise().sum() of a column-major matrix.
+template <class T>
+void accumulate_row_sums(Tape<T>& t, int id, typename Tape<T>::ConstMap g) {
+  t.accumulate_with(id, [&](typename Tape<T>::Map d, bool assign) {
+    Eigen::Index c = 0;
+    if (assign && g.cols() == 0) d.setZero();
+    else if (assign) d.col(0) = g.col(c++);
+    for (; c < g.cols(); ++c) d.col(0) += g.col(c);
+  });
+}
+
 template <class T> void add_bw(Tape<T>& t, Node<T>& n) {
   t.accumulate(n.inputs[0], t.grad_in(n));
   t.accumulate(n.inputs[1], t.grad_in(n));
@@ -57,7 +69,25 @@ template <class T> void linear_bw(Tape<T>& t, Node<T>& n) {
   const int w = n.inputs[0], x = n.inputs[1], b = n.inputs[2];
   t.accumulate_product(w, g, false, t.value(x), true);
   t.accumulate_product(x, t.value(w), true, g, false);
-  if (t.wants_grad(b)) t.accumulate(b, g.rowwise().sum());
+  accumulate_row_sums(t, b, g);
+}
+// W = [W1 W2] is column-major, so its column blocks W1 (out x in1) and W2 (out x in2) are
+// contiguous, and so are the matching blocks of its gradient: no slicing copies.
+template <class T> void linear_concat_bw(Tape<T>& t, Node<T>& n) {
+  using ConstMap = typename Tape<T>::ConstMap;
+  using Map = typename Tape<T>::Map;
+  const auto g = t.grad_in(n);
+  const int w = n.inputs[0], x1 = n.inputs[1], x2 = n.inputs[2], b = n.inputs[3];
+  const Eigen::Index out = n.rows, in1 = t.node(x1).rows, in2 = t.node(x2).rows;
+  const auto wv = t.value(w);
+  const ConstMap w1(wv.data(), out, in1), w2(wv.data() + out * in1, out, in2);
+  t.accumulate_with(w, [&](Map dw, bool assign) {
+    if (in1 > 0) t.gemm().run(Map(dw.data(), out, in1), g, false, t.value(x1), true, !assign);
+    if (in2 > 0) t.gemm().run(Map(dw.data() + out * in1, out, in2), g, false, t.value(x2), true, !assign);
+  });
+  if (in1 > 0) t.accumulate_product(x1, w1, true, g, false);
+  if (in2 > 0) t.accumulate_product(x2, w2, true, g, false);
+  accumulate_row_sums(t, b, g);
 }
 template <class T> void broadcast_bw(Tape<T>& t, Node<T>& n) {
   const int x = n.inputs[0];
@@ -65,7 +95,7 @@ template <class T> void broadcast_bw(Tape<T>& t, Node<T>& n) {
   const Node<T>& in = t.node(x);
   if (in.rows == n.rows && in.cols == n.cols) t.accumulate(x, g);
   else if (in.rows == 1 && in.cols == 1) t.accumulate(x, Matrix<T>::Constant(1, 1, g.sum()));
-  else if (in.cols == 1) t.accumulate(x, g.rowwise().sum());
+  else if (in.cols == 1) accumulate_row_sums(t, x, g);
   else t.accumulate(x, g.colwise().sum());
 }
 template <class T> void tanh_bw(Tape<T>& t, Node<T>& n) {
@@ -222,6 +252,31 @@ Var<T> linear(Var<T> w, Var<T> x, Var<T> b) {
   auto y = t.out(n);
   y.colwise() = t.value(b).col(0);  // the GEMM then accumulates onto the bias: no zeroing pass
   t.gemm().run(y, t.value(w), false, t.value(x), false, true);
+  return {&t, n.id};
+}
+
+// linear(w, concat_rows({x1, x2}), b) without building the concatenation: W (out x (in1 + in2)),
+// x1 (in1 x batch), x2 (in2 x batch), b (out x 1). The backward pass computes dW and db where
+// they take a gradient, and dx1 = W1^T dY, dx2 = W2^T dY only for the inputs that take one (a
+// critic's first layer in the actor update needs the action's gradient, not the features').
+template <class T>
+Var<T> linear_concat(Var<T> w, Var<T> x1, Var<T> x2, Var<T> b) {
+  Tape<T>& t = *w.tape;
+  t.check_var(w, "linear_concat");
+  t.check_var(x1, "linear_concat");
+  t.check_var(x2, "linear_concat");
+  t.check_var(b, "linear_concat");
+  if (x1.cols() != x2.cols() || w.cols() != x1.rows() + x2.rows() || b.rows() != w.rows() || b.cols() != 1)
+    throw std::invalid_argument("linear_concat: weight " + t.shape(w.id) + ", inputs " + t.shape(x1.id) + " and " + t.shape(x2.id) +
+                                ", bias " + t.shape(b.id) +
+                                " do not fit (expected weight out x (in1 + in2), inputs in1 x batch and in2 x batch, bias out x 1)");
+  Node<T>& n = t.push(w.rows(), x1.cols(), &ops_detail::linear_concat_bw<T>, {w.id, x1.id, x2.id, b.id});
+  const Eigen::Index out = w.rows(), in1 = x1.rows(), in2 = x2.rows();
+  const auto wv = t.value(w);
+  auto y = t.out(n);
+  y.colwise() = t.value(b).col(0);  // both GEMMs accumulate onto the bias
+  if (in1 > 0) t.gemm().run(y, typename Tape<T>::ConstMap(wv.data(), out, in1), false, t.value(x1), false, true);
+  if (in2 > 0) t.gemm().run(y, typename Tape<T>::ConstMap(wv.data() + out * in1, out, in2), false, t.value(x2), false, true);
   return {&t, n.id};
 }
 

@@ -1,6 +1,7 @@
 #pragma once
 // Ensemble of E Q-functions with separate networks, each an MLP on concat(features, action) ending
-// in Linear(1). forward() returns the members stacked as (E x batch).
+// in Linear(1); forward() returns the members stacked as (E x batch). The concatenation is never
+// built: each member's first layer reads both parts in place (Mlp::forward(x1, x2)).
 
 #include "cider/nn/mlp.hpp"
 
@@ -27,9 +28,9 @@ class CriticEnsemble {
 
   template <class Store>
   Var<T> forward(Tape<T>& tape, Store& store, Var<T> features, Var<T> action) const {
-    const Var<T> input = concat_rows({features, action});
-    Var<T> q = members_[0].forward(tape, store, input);
-    for (std::size_t e = 1; e < members_.size(); ++e) q = concat_rows({q, members_[e].forward(tape, store, input)});
+    // When only the action takes a gradient (the actor update), none is computed for the features.
+    Var<T> q = members_[0].forward(tape, store, features, action);
+    for (std::size_t e = 1; e < members_.size(); ++e) q = concat_rows({q, members_[e].forward(tape, store, features, action)});
     return q;
   }
   int members() const { return static_cast<int>(members_.size()); }

@@ -36,6 +36,12 @@ class Linear {
   Var<T> forward(Tape<T>& tape, Store& store, Var<T> x) const {
     return linear(tape.param(store, weight_), x, tape.param(store, bias_));
   }
+  // forward(concat_rows({x1, x2})) without the concatenation: the weight's first x1.rows()
+  // columns multiply x1, the rest x2.
+  template <class Store>
+  Var<T> forward(Tape<T>& tape, Store& store, Var<T> x1, Var<T> x2) const {
+    return linear_concat(tape.param(store, weight_), x1, x2, tape.param(store, bias_));
+  }
 
   int in_features() const { return in_; }
   int out_features() const { return out_; }

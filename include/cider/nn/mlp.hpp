@@ -59,8 +59,27 @@ class Mlp {
 
   template <class Store>
   Var<T> forward(Tape<T>& tape, Store& store, Var<T> x) const {
+    if (linears_.empty()) return x;
+    return from_first_linear(tape, store, linears_.front().forward(tape, store, x));
+  }
+  // forward(concat_rows({x1, x2})) without building the concatenation (the first layer reads both
+  // parts), so that no gradient is computed for a part that takes none.
+  template <class Store>
+  Var<T> forward(Tape<T>& tape, Store& store, Var<T> x1, Var<T> x2) const {
+    if (linears_.empty()) return concat_rows({x1, x2});
+    return from_first_linear(tape, store, linears_.front().forward(tape, store, x1, x2));
+  }
+
+  int in_features() const { return in_; }
+  int out_features() const { return out_; }
+
+ private:
+  // The rest of the network, given the output x of its first linear layer.
+  template <class Store>
+  Var<T> from_first_linear(Tape<T>& tape, Store& store, Var<T> x) const {
+    if (config_.hidden.empty()) return x;  // the first linear layer was the output layer
     for (std::size_t i = 0; i < config_.hidden.size(); ++i) {
-      x = linears_[i].forward(tape, store, x);
+      if (i > 0) x = linears_[i].forward(tape, store, x);
       if (config_.layer_norm && config_.activation == Activation::Tanh) {
         x = norms_[i].forward_tanh(tape, store, x);
         continue;
@@ -72,10 +91,6 @@ class Mlp {
     return x;
   }
 
-  int in_features() const { return in_; }
-  int out_features() const { return out_; }
-
- private:
   MlpConfig config_;
   int in_ = 0, out_ = 0;
   std::vector<Linear<T>> linears_;

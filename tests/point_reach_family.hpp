@@ -2,30 +2,11 @@
 // The small PointReach problem the learning tests share: a family of conflicting tasks with their
 // scripted operators, and the 64-wide learner that solves one task in a few hundred env steps.
 
-#include "cider/algo/interactive_distillation.hpp"
-#include "cider/env/point_reach.hpp"
-
-#include <memory>
-#include <vector>
+#include "cider/algo/point_reach_tasks.hpp"
 
 namespace cider::test {
 
-// The first n tasks of the `family`-task PointReach family (goals 360/family degrees apart).
-struct ReachFamily {
-  std::vector<std::unique_ptr<PointReach>> envs;
-  std::vector<std::unique_ptr<PointReachOperator>> ops;
-  explicit ReachFamily(int n, int family = 3) {
-    for (int k = 0; k < n; ++k) {
-      envs.push_back(std::make_unique<PointReach>(point_reach_task(k, family), PointReachConfig{}, "reach" + std::to_string(k)));
-      ops.push_back(std::make_unique<PointReachOperator>(*envs.back(), 100 + k));
-    }
-  }
-  std::vector<ContinualTask> tasks() const {
-    std::vector<ContinualTask> t;
-    for (std::size_t k = 0; k < envs.size(); ++k) t.push_back({envs[k]->name(), envs[k].get(), ops[k].get()});
-    return t;
-  }
-};
+using ReachFamily = PointReachTasks;  // the first n tasks of a PointReach family with their operators
 
 // 64-wide networks, batch 128, the entropy target of 2-D actions.
 inline RlpdConfig small_rlpd() {

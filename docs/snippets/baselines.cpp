@@ -3,30 +3,13 @@
 #include <cider/algo/baselines/expert_run.hpp>
 #include <cider/algo/baselines/offline.hpp>
 #include <cider/algo/baselines/offline_report.hpp>
-#include <cider/env/point_reach.hpp>
+#include <cider/algo/point_reach_tasks.hpp>
 
 #include <cstdio>
 #include <filesystem>
-#include <memory>
 
 using namespace cider;
 namespace fs = std::filesystem;
-
-struct Tasks {  // as in continual.cpp: owns the environments and operators
-  std::vector<std::unique_ptr<PointReach>> envs;
-  std::vector<std::unique_ptr<PointReachOperator>> ops;
-  explicit Tasks(int n) {
-    for (int k = 0; k < n; ++k) {
-      envs.push_back(std::make_unique<PointReach>(point_reach_task(k, 3), PointReachConfig{}, "reach" + std::to_string(k)));
-      ops.push_back(std::make_unique<PointReachOperator>(*envs.back(), 100 + k));
-    }
-  }
-  std::vector<ContinualTask> sequence() const {
-    std::vector<ContinualTask> t;
-    for (std::size_t k = 0; k < envs.size(); ++k) t.push_back({envs[k]->name(), envs[k].get(), ops[k].get()});
-    return t;
-  }
-};
 
 RlpdConfig small_rlpd() {  // narrow networks and small batches: this program shows calls, not results
   RlpdConfig c;
@@ -61,7 +44,7 @@ void print(const char* method, const std::vector<OfflineStageResult>& stages) {
 int main() {
   const std::uint64_t seed = 3;
   fs::remove_all("runs");
-  Tasks tasks(2);
+  PointReachTasks reach(2);  // owns the envs and operators: must outlive the runs
   const std::vector<std::string> names{"reach0", "reach1"};
 
   // Independent experts, every transition archived: the data of the offline baselines.
@@ -69,7 +52,7 @@ int main() {
     ContinualConfig c = finetune_config();
     c.scratch_every_stage = true;  // each stage starts from a fresh initialisation
     c.archive.capacity = 0;        // unbounded archives
-    InteractiveDistillation<float> experts(tasks.sequence(), c, seed, "runs/experts", nullptr);
+    InteractiveDistillation<float> experts(reach.tasks(), c, seed, "runs/experts", nullptr);
     auto snapshots = std::make_shared<std::vector<PolicySnapshot<float>>>();  // each stage's policy, also saved to experts/kk
     experts.set_hooks(expert_snapshot_hooks(snapshots));
     experts.run();
@@ -84,7 +67,7 @@ int main() {
   bc.run.eval_sets = 1;
   bc.run.eval_episodes = 10;
   bc.run.loss_log_interval = 0;
-  SequentialBC<float> bc_method(tasks.sequence(), data.datasets, bc, seed, nullptr);  // data.datasets must outlive it
+  SequentialBC<float> bc_method(reach.tasks(), data.datasets, bc, seed, nullptr);  // data.datasets must outlive it
   const std::vector<OfflineStageResult>& bc_stages = bc_method.run();
   print("SequentialBC", bc_stages);
 
@@ -94,7 +77,7 @@ int main() {
   rl.rlpd = small_rlpd();
   rl.steps = 500;
   rl.run = bc.run;
-  SequentialOfflineRL<float> rl_method(tasks.sequence(), data.datasets, rl, seed, nullptr);
+  SequentialOfflineRL<float> rl_method(reach.tasks(), data.datasets, rl, seed, nullptr);
   print("TD3+BC", rl_method.run());
 
   // DisCoRL: distil experts 0..k into one fresh student after each stage.
@@ -103,7 +86,7 @@ int main() {
   dc.steps = 600;
   dc.batch = 64;
   dc.run = bc.run;
-  DisCoRL<float> disco(tasks.sequence(), data.datasets, data.experts, dc, seed, nullptr);
+  DisCoRL<float> disco(reach.tasks(), data.datasets, data.experts, dc, seed, nullptr);
   const std::vector<OfflineStageResult>& disco_stages = disco.run();
   print("DisCoRL", disco_stages);
   std::printf("DisCoRL reverse KL to expert 0: %.4f\n", disco_stages[1].metrics.at("kl/reach0"));
@@ -112,7 +95,7 @@ int main() {
   auto penalty = std::make_shared<EwcPenalty<float>>(/*lambda=*/1.0);
   EwcConfig ewc;
   ewc.fisher = FisherConfig{200, 64};  // minibatches, batch (the paper: 1000 x 256)
-  InteractiveDistillation<float> ewc_run(tasks.sequence(), finetune_config(), seed, "runs/ewc", nullptr);
+  InteractiveDistillation<float> ewc_run(reach.tasks(), finetune_config(), seed, "runs/ewc", nullptr);
   ewc_run.set_hooks(ewc_stage_hooks(penalty, ewc, seed));
   ewc_run.run();
   std::printf("EWC: %zu consolidated tasks, penalty at the last actor update %.3g\n", penalty->tasks(), penalty->last_value());

@@ -1,32 +1,13 @@
 // User guide, section 11: Interactive Distillation over two conflicting PointReach tasks, resumed.
 #include <cider/algo/continual_config_json.hpp>
 #include <cider/algo/continual_report.hpp>
-#include <cider/env/point_reach.hpp>
+#include <cider/algo/point_reach_tasks.hpp>
 
 #include <cstdio>
 #include <filesystem>
-#include <memory>
 
 using namespace cider;
 namespace fs = std::filesystem;
-
-// The environments and operators of a task sequence. ContinualTask only points at them, so they
-// must outlive the InteractiveDistillation object.
-struct Tasks {
-  std::vector<std::unique_ptr<PointReach>> envs;
-  std::vector<std::unique_ptr<PointReachOperator>> ops;
-  explicit Tasks(int n) {
-    for (int k = 0; k < n; ++k) {
-      envs.push_back(std::make_unique<PointReach>(point_reach_task(k, 3), PointReachConfig{}, "reach" + std::to_string(k)));
-      ops.push_back(std::make_unique<PointReachOperator>(*envs.back(), 100 + k));
-    }
-  }
-  std::vector<ContinualTask> sequence() const {
-    std::vector<ContinualTask> t;
-    for (std::size_t k = 0; k < envs.size(); ++k) t.push_back({envs[k]->name(), envs[k].get(), ops[k].get()});
-    return t;
-  }
-};
 
 int main() {
   const std::uint64_t seed = 3;
@@ -43,15 +24,15 @@ int main() {
     "eval_sets": 2, "eval_episodes": 10
   })"));
 
-  Tasks tasks(2);
+  PointReachTasks reach(2);  // owns the envs and operators: must outlive the runs
   std::vector<StageResult> straight;
   {
     // Only the first task: as if the run had stopped after stage 0 (stages are 0-based, as in StageResult).
-    InteractiveDistillation<float> method({tasks.sequence()[0]}, config, seed, run_dir, /*log=*/nullptr);
+    InteractiveDistillation<float> method({reach.tasks()[0]}, config, seed, run_dir, /*log=*/nullptr);
     method.run();
   }
   {
-    InteractiveDistillation<float> method(tasks.sequence(), config, seed, run_dir, nullptr);
+    InteractiveDistillation<float> method(reach.tasks(), config, seed, run_dir, nullptr);
     StageHooks<float> hooks;
     hooks.after_training = [](InteractiveDistillation<float>& m, std::size_t k, OnlineTrainer<float>& trainer) {
       std::printf("stage %zu trained: %lld env steps, online buffer %lld, %zu earlier archives\n", k,
@@ -72,7 +53,7 @@ int main() {
   }
 
   // Everything a finished run needs is on disk: a new object on the same directory trains nothing.
-  InteractiveDistillation<float> again(tasks.sequence(), config, seed, run_dir, nullptr);
+  InteractiveDistillation<float> again(reach.tasks(), config, seed, run_dir, nullptr);
   const std::vector<StageResult>& loaded = again.run();
   if (loaded.size() != 2 || loaded[1].eval_sets != straight[1].eval_sets) return 1;
   for (const char* part : {"learner/manifest.json", "archives/00-reach0/state.npy", "archives/01-reach1/manifest.json",

@@ -48,6 +48,7 @@
 #include "cider/algo/continual_report.hpp"
 #include "cider/algo/interactive_distillation.hpp"
 #include "cider/algo/online_trainer.hpp"
+#include "cider/algo/point_reach_tasks.hpp"
 #include "cider/algo/rlpd.hpp"
 
 #include "cider/eval/evaluate.hpp"

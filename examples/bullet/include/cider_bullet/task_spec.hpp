@@ -46,8 +46,9 @@ struct Fit {
   double extra_clearance = 0.0;
 };
 
-// Adds fit.extra_clearance to t.clearance and widens t.success accordingly (called by every task
-// after it has built its geometry with the extra clearance).
+// Adds fit.extra_clearance to t.clearance and widens t.success accordingly. Every task calls it
+// last: its geometry includes the extra clearance, its clearance and success region are the
+// tight fit's.
 void widen_for_fit(TaskSpec& t, const Fit& fit);
 
 // Shared scene: the table top is the plane z = 0 and the home frame (start region centre, axes

@@ -15,14 +15,14 @@ TaskSpec phone_box_closing(const Fit& fit) {
             box(Vec3(lx, 0.5 * wall, 0.5 * skirt), Vec3(0, -ly + 0.5 * wall, -0.5 * skirt)),
             box(Vec3(0.5 * wall, ly - wall, 0.5 * skirt), Vec3(lx - 0.5 * wall, 0, -0.5 * skirt)),
             box(Vec3(0.5 * wall, ly - wall, 0.5 * skirt), Vec3(-lx + 0.5 * wall, 0, -0.5 * skirt))};
-  const double bx = 87.5 * mm - fit.extra_clearance, by = 43 * mm - fit.extra_clearance, bh = 40 * mm;
+  const double tight_by = 43 * mm, bx = 87.5 * mm - fit.extra_clearance, by = tight_by - fit.extra_clearance, bh = 40 * mm;
   t.fixture = {box(Vec3(bx, by, 0.5 * bh), Vec3(0, 0, 0.5 * bh))};
   t.fixture_nominal = make_pose(Vec3(-0.04, 0.10, 0.0));
   t.fixture_jitter = Vec3(0.015, 0.015, 0.0);
   t.fixture_yaw_jitter = 0.2;
   t.goal_in_fixture = make_pose(Vec3(0, 0, bh));
   t.entry = skirt;
-  t.clearance = (ly - wall) - by - fit.extra_clearance;  // widen_for_fit adds it back
+  t.clearance = (ly - wall) - tight_by;
   t.lever = std::hypot(lx, ly);
   t.feature = Vec3(0, 0, -skirt);
   t.success = SuccessRegion{-0.003, 0.0005, 0.001, 0.01};

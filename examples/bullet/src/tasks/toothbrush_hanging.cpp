@@ -7,7 +7,7 @@ namespace cider_bullet {
 TaskSpec toothbrush_hanging(const Fit& fit) {
   TaskSpec t;
   t.name = "toothbrush_hanging";
-  const double aperture_half = 6.5 * mm + fit.extra_clearance, hole_up = 70 * mm, card_half = 1.5 * mm;
+  const double tight_aperture_half = 6.5 * mm, aperture_half = tight_aperture_half + fit.extra_clearance, hole_up = 70 * mm, card_half = 1.5 * mm;
   t.held = transformed(perforated_plate(30 * mm, 90 * mm, -card_half, card_half, {{0, hole_up, aperture_half, aperture_half}}),
                        make_pose(Vec3::Zero(), normal_to_minus_y()));
   const double rod_half = 2.5 * mm, rod_len = 70 * mm;
@@ -22,10 +22,10 @@ TaskSpec toothbrush_hanging(const Fit& fit) {
   t.entry = engaged + card_half;
   t.standoff = 0.07;
   t.press = 0.0;
-  t.clearance = aperture_half - rod_half - fit.extra_clearance;  // widen_for_fit adds it back
+  t.clearance = tight_aperture_half - rod_half;
   t.lever = hole_up + aperture_half;
   t.feature = Vec3(0, 0, hole_up);
-  t.success = SuccessRegion{-0.015, 0.015, aperture_half - rod_half - 0.5 * mm - fit.extra_clearance, 0.15};
+  t.success = SuccessRegion{-0.015, 0.015, tight_aperture_half - rod_half - 0.5 * mm, 0.15};
   widen_for_fit(t, fit);
   return t;
 }

@@ -1,5 +1,7 @@
-// Micro-benchmarks of the foundation: MLP forward+backward, one distillation update, batch-1 act().
+// Micro-benchmarks of the foundation: MLP forward+backward, one distillation update, batch-1 act(),
+// Gemm<float> on the main shapes.
 // Run single-threaded on a Release build: ./build/benchmarks/bench_nn --benchmark_repetitions=5
+#include "cider/autodiff/gemm.hpp"
 #include "cider/losses/distill.hpp"
 #include "cider/nn/encoder.hpp"
 #include "cider/nn/policy_runner.hpp"
@@ -90,6 +92,39 @@ void BM_Act(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(runner.act(obs, deterministic).data());
 }
 BENCHMARK(BM_Act)->Arg(1)->Arg(0)->ArgName("deterministic")->Unit(benchmark::kMicrosecond);
+
+// Gemm<float>::run on the network's main shapes: C (m x n) = op(A) op(B) with inner size k.
+// Args: m, n, k, trans_a, trans_b.
+void BM_Gemm(benchmark::State& state) {
+  const Eigen::Index m = state.range(0), n = state.range(1), k = state.range(2);
+  const bool trans_a = state.range(3) != 0, trans_b = state.range(4) != 0;
+  const Mf a = trans_a ? Mf::Random(k, m) : Mf::Random(m, k), b = trans_b ? Mf::Random(n, k) : Mf::Random(k, n);
+  Mf c = Mf::Zero(m, n);
+  Gemm<float> gemm;
+  using ConstMap = Gemm<float>::ConstMap;
+  for (auto _ : state) {
+    gemm.run(Gemm<float>::Map(c.data(), m, n), ConstMap(a.data(), a.rows(), a.cols()), trans_a,
+             ConstMap(b.data(), b.rows(), b.cols()), trans_b, false);
+    benchmark::DoNotOptimize(c.data());
+  }
+  set_gflops(state, gemm_flops(m, n, k));
+}
+BENCHMARK(BM_Gemm)
+    ->ArgNames({"m", "n", "k", "ta", "tb"})
+    ->Args({256, 256, 256, 0, 0})
+    ->Args({256, 256, 256, 0, 1})
+    ->Args({256, 256, 256, 1, 0})
+    ->Args({256, 256, 64, 0, 0})
+    ->Args({256, 256, 64, 0, 1})
+    ->Args({64, 256, 256, 1, 0})
+    ->Args({12, 256, 256, 0, 0})
+    ->Args({256, 256, 12, 1, 0})
+    ->Args({256, 128, 262, 0, 0})
+    ->Args({256, 64, 256, 0, 1})
+    ->Args({256, 256, 6, 0, 0})
+    ->Args({256, 6, 256, 0, 1})
+    ->Args({6, 256, 256, 1, 0})
+    ->Unit(benchmark::kMicrosecond);
 }  // namespace
 
 BENCHMARK_MAIN();

@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # Reproduces the Bullet six-task results in docs/results.md (quick preset, perception
 # observations, the scripted operator in the loop): every method, CIDER and Finetune over 3 seeds,
-# the ablations, then summary tables and figures. Runs JOBS (default 2) single-threaded runs at a
-# time; each run's log is next to its report. Re-running resumes unfinished online runs.
+# the ablations over ABLATION_SEEDS (default 1 2 3), then summary tables and figures. Runs JOBS
+# (default 2) single-threaded runs at a time; each run's log is next to its report. Re-running
+# skips finished runs and resumes unfinished online ones; two instances (e.g. pinned to different
+# CPUs) share the queue without running the same run twice.
 # Usage: scripts/bullet_results.sh [build dir] [output dir]
 set -euo pipefail
 build=${1:-build}
@@ -16,7 +18,10 @@ run() {  # run <name> <driver arguments...>
   local name=$1
   shift
   if [ -f "$name/report.json" ]; then return; fi
+  exec 9> "$name.lock"  # another instance of this script may be running the same queue
+  flock -n 9 || { echo "$name: running in another instance, skipped"; return 0; }
   "$bin" run --suite bullet --preset quick --out "$name" "$@" > "$name.log" 2>&1 || { echo "FAILED: $name (see $out/$name.log)"; return 1; }
+  exec 9>&-
   echo "$name: $(grep 'final average' "$name.log")"
 }
 export -f run
@@ -33,26 +38,35 @@ queue=(
   "finetune-s3 --method finetune --seed 3"
   "replay-s1 --method replay --seed 1"
   "ewc-s1 --method ewc --seed 1"
-  "ablation-routing-both --method cider --seed 1 --routing both --label cider:routing=both"
-  "ablation-routing-frozen --method cider --seed 1 --routing frozen --label cider:routing=frozen"
-  "ablation-sampling-proportional --method cider --seed 1 --sampling proportional --label cider:sampling=proportional"
-  "ablation-order-345612 --method cider --seed 1 --order 2,3,4,5,0,1 --label cider:order=345612"
-  "ablation-order-142536 --method cider --seed 1 --order 0,3,1,4,2,5 --label cider:order=142536"
-  "ablation-init-continue --method cider --seed 1 --order 0,1,2,3 --label cider:init=continue"
-  "ablation-init-scratch --method cider --seed 1 --order 0,1,2,3 --scratch-stage 4 --label cider:init=scratch"
-  "ablation-ratio-n0.5 --method cider --seed 1 --order 2,3 --ratio 2 --label cider:ratio=n0.5"
-  "ablation-ratio-n1 --method cider --seed 1 --order 2,3 --ratio 1 --label cider:ratio=n1"
-  "ablation-ratio-n2 --method cider --seed 1 --order 2,3 --ratio 0.5 --label cider:ratio=n2"
-  "ablation-loss-reverse_kl --method cider --seed 1 --order 0,1 --loss reverse_kl --label cider:loss=reverse_kl"
-  "ablation-loss-forward_kl --method cider --seed 1 --order 0,1 --loss forward_kl --label cider:loss=forward_kl"
-  "ablation-loss-nll --method cider --seed 1 --order 0,1 --loss nll --label cider:loss=nll"
-  "ablation-loss-mse --method cider --seed 1 --order 0,1 --loss mse --label cider:loss=mse"
 )
+# The ablations, each over the seeds in ABLATION_SEEDS (default 1 2 3), most informative first.
+ablations=(
+  "routing-both --routing both --label cider:routing=both"
+  "routing-frozen --routing frozen --label cider:routing=frozen"
+  "sampling-proportional --sampling proportional --label cider:sampling=proportional"
+  "ratio-n0.5 --order 2,3 --ratio 2 --label cider:ratio=n0.5"
+  "ratio-n1 --order 2,3 --ratio 1 --label cider:ratio=n1"
+  "ratio-n2 --order 2,3 --ratio 0.5 --label cider:ratio=n2"
+  "init-continue --order 0,1,2,3 --label cider:init=continue"
+  "init-scratch --order 0,1,2,3 --scratch-stage 4 --label cider:init=scratch"
+  "order-345612 --order 2,3,4,5,0,1 --label cider:order=345612"
+  "order-142536 --order 0,3,1,4,2,5 --label cider:order=142536"
+  "loss-reverse_kl --order 0,1 --loss reverse_kl --label cider:loss=reverse_kl"
+  "loss-forward_kl --order 0,1 --loss forward_kl --label cider:loss=forward_kl"
+  "loss-nll --order 0,1 --loss nll --label cider:loss=nll"
+  "loss-mse --order 0,1 --loss mse --label cider:loss=mse"
+)
+for a in "${ablations[@]}"; do
+  for seed in ${ABLATION_SEEDS:-1 2 3}; do
+    set -- $a
+    queue+=("ablation-$1-s$seed --method cider --seed $seed ${a#* }")
+  done
+done
 run ${queue[0]}
 printf '%s\n' "${queue[@]:1}" | xargs -P "$jobs" -I{} bash -c 'run {}'
 printf '%s\n' "bc-s1 --method bc" "td3bc-s1 --method td3bc" "sac_offline-s1 --method sac_offline" "discorl-s1 --method discorl" |
   xargs -P "$jobs" -I{} bash -c 'run {} --seed 1 --data experts-s1'
 
 "$bin" summary cider-s*/ finetune-s*/ replay-s1 ewc-s1 experts-s1 bc-s1 td3bc-s1 sac_offline-s1 discorl-s1 --out summary-methods
-"$bin" summary cider-s1 ablation-routing-*/ ablation-sampling-*/ --out summary-ablations
+"$bin" summary cider-s*/ ablation-routing-*/ ablation-sampling-*/ --out summary-ablations
 for group in order-345612 order-142536 init ratio loss; do "$bin" summary ablation-$group*/ --out summary-$group; done

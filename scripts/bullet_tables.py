@@ -6,7 +6,7 @@ Usage: scripts/bullet_tables.py [runs directory]   (default runs/bullet)
 Prints: stage averages A_k per method (mean +- std over seeds, or over evaluation sets for a single
 run), the success matrix of each method's first seed, per-stage effort (env steps, interventions,
 evaluation episodes, wall time), forward transfer (env steps to the success criterion, CIDER vs
-single-task experts from scratch) and the ablations' final averages. Only the standard library.
+single-task experts from scratch) and the ablations' final averages over their seeds. Only the standard library.
 """
 import json
 import statistics
@@ -57,6 +57,58 @@ def steps_to_criterion(curve):
     return None
 
 
+def ranks(values):
+    order = sorted(range(len(values)), key=lambda i: values[i])
+    r = [0.0] * len(values)
+    i = 0
+    while i < len(order):  # ties share their mean rank
+        j = i
+        while j + 1 < len(order) and values[order[j + 1]] == values[order[i]]:
+            j += 1
+        for t in range(i, j + 1):
+            r[order[t]] = (i + j) / 2
+        i = j + 1
+    return r
+
+
+def spearman(x, y):
+    rx, ry = ranks(x), ranks(y)
+    mx, my = statistics.mean(rx), statistics.mean(ry)
+    cov = sum((a - mx) * (b - my) for a, b in zip(rx, ry))
+    return cov / (sum((a - mx) ** 2 for a in rx) * sum((b - my) ** 2 for b in ry)) ** 0.5
+
+
+def drift_table(runs):
+    """KL(policy || teacher) on each earlier task's archive after each stage, against the change
+    of that task's success during the stage (runs whose reports record teacher_kl)."""
+    runs = [r for r in runs if any("teacher_kl" in st for st in r["stages"])]
+    if not runs:
+        return
+    tasks = runs[0]["tasks"]
+    T = len(tasks)
+    print(f"\n### Drift from the teacher and forgetting, CIDER (seeds {', '.join(str(r['seeds'][0]) for r in runs)})\n")
+    print("Each cell: mean over seeds of KL(policy ‖ teacher) on the task's archive after the stage's training, "
+          "and the change of the task's success during that stage, S[i][k] − S[i][k−1] (points).\n")
+    print("| task \\ stage | " + " | ".join(str(k + 1) for k in range(1, T)) + " |")
+    print("|---|" + "---|" * (T - 1))
+    kl_all, change_all = [], []
+    for i, t in enumerate(tasks[:-1]):
+        cells = []
+        for k in range(1, T):
+            if i >= k:
+                cells.append("")
+                continue
+            kls = [r["stages"][k]["teacher_kl"][i] for r in runs]
+            changes = [100 * (r["success_matrix"]["mean"][i][k] - r["success_matrix"]["mean"][i][k - 1]) for r in runs]
+            kl_all += kls
+            change_all += changes
+            cells.append(f"{statistics.mean(kls):.3f} / {statistics.mean(changes):+.0f}")
+        print(f"| {t} | " + " | ".join(cells) + " |")
+    if len(kl_all) > 2:
+        print(f"\nSpearman rank correlation of KL with the change in success over all {len(kl_all)} (task, stage, seed) cells: "
+              f"{spearman(kl_all, change_all):+.2f}")
+
+
 def main():
     root = Path(sys.argv[1] if len(sys.argv) > 1 else "runs/bullet")
     reports = {d.name: load(d) for d in sorted(root.iterdir()) if d.is_dir() and load(d)}
@@ -103,16 +155,27 @@ def main():
             fmt = lambda v: "not met" if v is None else str(v)
             print(f"| {t} | {', '.join(fmt(c) for c in cider)} | {fmt(expert)} |")
 
-    ablations = {k: v for k, v in reports.items() if k.startswith("ablation-")}
-    if ablations:
-        print("\n### Ablations (seed 1): final average and the last stage's S per task (%)\n")
-        print("| Run | Tasks (order) | Final A_T | S[i][T] |")
-        print("|---|---|---|---|")
-        for k, r in ablations.items():
-            S = r["success_matrix"]["mean"]
-            last = [pct(S[i][len(r["tasks"]) - 1]) for i in range(len(r["tasks"]))]
-            print(f"| {name(r)} | {', '.join(r['tasks'])} | {pct(r['final_average'])} ± {pct(r['stage_average_std'][-1])} | {', '.join(last)} |")
+    drift_table(by_method.get("cider", []))
 
+    ablations = {}
+    for k, r in reports.items():
+        if k.startswith("ablation-"):
+            ablations.setdefault(name(r), []).append(r)
+    if ablations:
+        print("\n### Ablations: final average (mean ± std over seeds) and the last stage's mean S per task (%)\n")
+        print("| Run | Tasks (order) | Seeds | Final A_T | per seed | mean S[i][T] |")
+        print("|---|---|---|---|---|---|")
+        reference = {"cider (default, six tasks)": by_method.get("cider", [])}
+        for label, runs in list(reference.items()) + list(ablations.items()):
+            if not runs:
+                continue
+            finals = [r["final_average"] for r in runs]
+            m, s = mean_std(finals) if len(runs) > 1 else (finals[0], runs[0]["stage_average_std"][-1])
+            T_run = len(runs[0]["tasks"])
+            last = [statistics.mean(r["success_matrix"]["mean"][i][T_run - 1] for r in runs) for i in range(T_run)]
+            seeds = ", ".join(str(r["seeds"][0]) for r in runs)
+            print(f"| {label} | {', '.join(runs[0]['tasks'])} | {seeds} | {pct(m)} ± {pct(s)} | "
+                  f"{' / '.join(pct(f) for f in finals)} | {', '.join(pct(x) for x in last)} |")
 
 if __name__ == "__main__":
     main()

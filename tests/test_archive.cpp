@@ -165,3 +165,37 @@ TEST_CASE("teacher cache: the teacher's outputs on every archived state, persist
   CHECK_FALSE(stale.load(dir.path / "cache", hash, {archives[0]}));
   CHECK_FALSE(stale.load(dir.path / "missing", hash, archives));
 }
+
+TEST_CASE("teacher cache drift: zero for the teacher itself, the closed-form reverse KL after the policy moves") {
+  ActorCritic<float> model(spec(), 2, ActorCriticConfig{}, 3);
+  const ReplayBuffer a = numbered_buffer(30, 0), b = numbered_buffer(7, 50);
+  const std::vector<Archive> archives{make_archive("a", {{&a, 30}}, ArchiveConfig{}, 1), make_archive("b", {{&b, 7}}, ArchiveConfig{}, 1)};
+  TeacherCache<float> cache;
+  cache.build(model.encoder, model.policy, model.store, archives, 1, 8);
+  std::vector<double> kl = cache.drift(model.encoder, model.policy, model.store, archives, 8);
+  REQUIRE(kl.size() == 2);
+  CHECK(std::abs(kl[0]) < 1e-6);
+  CHECK(std::abs(kl[1]) < 1e-6);
+
+  model.store.values(model.store.require_group(groups::actor)).array() += 0.05f;  // the student moves
+  kl = cache.drift(model.encoder, model.policy, model.store, archives, 8);
+  // Reference: KL(student || teacher) summed over action dims, averaged over archive b's states.
+  double expected = 0;
+  for (Eigen::Index j = 0; j < 7; ++j) {
+    Tape<float> t;
+    Matrix<float> s(3, 1), img(4, 1);
+    std::vector<Matrix<float>> imgs{img};
+    archives[1].transitions.copy_observation_into(s, imgs, 0, j);
+    const GaussianParams<float> p = model.policy.forward(t, model.store, model.encoder.forward(t, model.store, t.constant(s), {t.constant(imgs[0])}));
+    for (Eigen::Index d = 0; d < 2; ++d) {
+      const double mu_p = p.mean.value()(d, 0), ls_p = p.log_std.value()(d, 0);
+      const double mu_q = cache.tasks()[1].mean(d, j), ls_q = cache.tasks()[1].log_std(d, j);
+      expected += ls_q - ls_p + (std::exp(2 * ls_p) + (mu_p - mu_q) * (mu_p - mu_q)) / (2 * std::exp(2 * ls_q)) - 0.5;
+    }
+  }
+  expected /= 7;
+  CHECK(expected > 1e-4);
+  CHECK(kl[1] == doctest::Approx(expected).epsilon(1e-3));
+  CHECK(kl[0] > 1e-4);
+  CHECK_THROWS_AS(cache.drift(model.encoder, model.policy, model.store, {archives[0]}), std::invalid_argument);
+}

@@ -73,6 +73,12 @@ TEST_CASE("on three conflicting PointReach tasks Finetune forgets and Interactiv
     }
   CHECK(id[1].distill_updates > 0);
   CHECK(ft[1].distill_updates == 0);
+  // The drift from the teacher is measured on every earlier archive, and only when distilling.
+  for (std::size_t k = 0; k < 3; ++k) {
+    CHECK(id[k].teacher_kl.size() == k);
+    CHECK(ft[k].teacher_kl.empty());
+    for (double kl : id[k].teacher_kl) CHECK((kl >= 0 && kl < 1.0));
+  }
 }
 
 TEST_CASE("an interrupted continual run resumes after its last completed stage and continues identically") {
@@ -102,6 +108,7 @@ TEST_CASE("an interrupted continual run resumes after its last completed stage a
     CHECK(results[k].training.env_steps == straight[k].training.env_steps);
     CHECK(results[k].eval_sets == straight[k].eval_sets);
     CHECK(results[k].distill_updates == straight[k].distill_updates);
+    CHECK(results[k].teacher_kl == straight[k].teacher_kl);
   }
   InteractiveDistillation<float> wrong_seed(family.tasks(), cfg, 5, dir.path / "interrupted", nullptr);
   CHECK_THROWS_WITH_AS(wrong_seed.run(), doctest::Contains("another seed"), std::runtime_error);

@@ -34,6 +34,7 @@ RunReport make_run(const std::string& method, std::uint64_t seed, int drop) {
     s.env_steps = 1500;
     s.interventions = 40 - 10 * k;
     s.eval_episodes = 4 * 20 + 100 * (k + 1);
+    for (int i = 0; i < k; ++i) s.teacher_kl.push_back(0.01 * (i + 1));
     r.stages.push_back(s);
     r.reference_curves.push_back({{0, 1000, 2000}, {0.0, 0.5, 1.0}});
   }
@@ -149,6 +150,8 @@ TEST_CASE("run report: JSON round trip and derived metrics") {
   CHECK(back.config == r.config);
   CHECK(back.success.sets(0, 2) == r.success.sets(0, 2));
   CHECK(back.stages[1].interventions == 30);
+  CHECK(j.at("stages")[0].count("teacher_kl") == 0);  // nothing distilled into the first stage
+  CHECK(back.stages[2].teacher_kl == std::vector<double>{0.01, 0.02});
   CHECK(back.reference_curves.size() == 3);
   CHECK(to_json(back) == j);
 

@@ -48,6 +48,7 @@ inline RunReport make_run_report(const std::string& method, const json& config, 
     rec.env_steps = s.training.env_steps;
     rec.interventions = s.training.interventions;
     rec.eval_episodes = s.training.eval_episodes;
+    rec.teacher_kl = s.teacher_kl;
     return rec;
   });
 }

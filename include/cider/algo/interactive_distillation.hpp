@@ -23,7 +23,9 @@
 
 #include <filesystem>
 #include <functional>
+#include <iomanip>
 #include <memory>
+#include <sstream>
 
 namespace cider {
 
@@ -76,6 +78,7 @@ struct StageResult {
   std::vector<std::vector<double>> eval_sets;  // [task i <= k][set]: success rates
   long long distill_updates = 0;
   double last_distill_loss = 0;
+  std::vector<double> teacher_kl;  // [task i < k]: mean KL(policy || teacher) on archive i after training
   double wall_seconds = 0;
 };
 
@@ -181,18 +184,34 @@ class InteractiveDistillation {
 
     StageResult result;
     result.task = task.name;
-    double credit = 0;
-    if (distilling)
+    double credit = 0, loss_sum = 0;
+    long long loss_count = 0;  // distillation losses since the last progress line
+    if (distilling) {
       trainer.set_after_learner_step([&] {
         credit += config_.distill_ratio;
         for (; credit >= 1; credit -= 1) {
           result.last_distill_loss = distill_update();
           ++result.distill_updates;
+          loss_sum += result.last_distill_loss;
+          ++loss_count;
         }
       });
+      trainer.set_log_suffix([&] {
+        if (loss_count == 0) return std::string();
+        std::ostringstream s;
+        s << std::setprecision(3) << " distill " << loss_sum / double(loss_count);
+        loss_sum = 0;
+        loss_count = 0;
+        return s.str();
+      });
+    }
     if (hooks_.before_stage) hooks_.before_stage(*this, k);
     result.training = trainer.run();
     if (hooks_.after_training) hooks_.after_training(*this, k, trainer);
+    if (distilling) {
+      const ActorCritic<T>& m = learner_->model();
+      result.teacher_kl = cache_.drift(m.encoder, m.policy, m.store, archives_.archives());
+    }
 
     Archive archive = archive_stage(task.name, trainer, preloaded, result.training, k);
     archives_.add(std::move(archive));
@@ -242,6 +261,10 @@ class InteractiveDistillation {
       for (double v : r.eval_sets[i]) m += v;
       *log_ << " " << tasks_[i].name << "=" << m / double(r.eval_sets[i].size());
     }
+    if (!r.teacher_kl.empty()) {
+      *log_ << "; KL(policy || teacher) on earlier tasks' archives:";
+      for (std::size_t i = 0; i < r.teacher_kl.size(); ++i) *log_ << " " << tasks_[i].name << "=" << r.teacher_kl[i];
+    }
     *log_ << "\n";
   }
 
@@ -253,6 +276,7 @@ class InteractiveDistillation {
                         {"eval_sets", r.eval_sets},
                         {"distill_updates", r.distill_updates},
                         {"last_distill_loss", r.last_distill_loss},
+                        {"teacher_kl", r.teacher_kl},
                         {"wall_seconds", r.wall_seconds}});
     return {{"stages", stages}, {"seed", seed_}};
   }
@@ -281,6 +305,7 @@ class InteractiveDistillation {
       res.eval_sets = json_get<std::vector<std::vector<double>>>(s, "eval_sets", "progress.stages");
       res.distill_updates = json_get<long long>(s, "distill_updates", "progress.stages");
       res.last_distill_loss = json_get<double>(s, "last_distill_loss", "progress.stages");
+      if (s.contains("teacher_kl")) res.teacher_kl = json_get<std::vector<double>>(s, "teacher_kl", "progress.stages");
       res.wall_seconds = json_get<double>(s, "wall_seconds", "progress.stages");
       results_.push_back(std::move(res));
     }

@@ -132,6 +132,8 @@ class OnlineTrainer {
  public:
   // Runs after every learner step (Interactive Distillation adds its updates here).
   using AfterLearnerStep = std::function<void()>;
+  // Extra text for each progress line (e.g. " | distill 0.012"), called when a line is written.
+  using LogSuffix = std::function<std::string()>;
 
   OnlineTrainer(Env& env, Operator* op, Rlpd<T>& learner, TrainerConfig config, std::uint64_t seed,
                 std::ostream* log = &std::cerr)
@@ -152,6 +154,7 @@ class OnlineTrainer {
   }
 
   void set_after_learner_step(AfterLearnerStep f) { after_step_ = std::move(f); }
+  void set_log_suffix(LogSuffix f) { log_suffix_ = std::move(f); }
 
   // Trains until the success criterion holds (if stop_on_success) or the env-step budget is spent.
   const TrainerState& run() {
@@ -330,8 +333,9 @@ class OnlineTrainer {
          << config_.max_env_steps << " ep " << state_.episodes << " train-success(20) " << recent;
     if (!state_.curve.empty()) line << " eval " << state_.curve.back().success;
     line << " | Q " << state_.last_stats.q_mean << " critic " << state_.last_stats.critic_loss << " alpha "
-         << std::setprecision(4) << state_.last_stats.temperature << " H " << std::setprecision(2) << state_.last_stats.entropy
-         << " | interventions " << state_.interventions << " | " << std::setprecision(1) << state_.wall_seconds << " s, <= "
+         << std::setprecision(4) << state_.last_stats.temperature << " H " << std::setprecision(2) << state_.last_stats.entropy;
+    if (log_suffix_) line << log_suffix_();
+    line << " | interventions " << state_.interventions << " | " << std::setprecision(1) << state_.wall_seconds << " s, <= "
          << left << " s left\n";
     *log_ << line.str() << std::flush;
   }
@@ -347,6 +351,7 @@ class OnlineTrainer {
   TrainerState state_;
   std::vector<VectorX<T>> best_;  // parameters of every group at state_.best_at
   AfterLearnerStep after_step_;
+  LogSuffix log_suffix_;
 };
 
 }  // namespace cider

@@ -7,10 +7,18 @@
 // with packing buffers it keeps between calls. Products with a unit dimension (matrix-vector,
 // outer product) go through Eigen's expression path, which allocates nothing for them.
 // Relies on Eigen 3.4's internal general_matrix_matrix_product; the tests pin its behaviour.
+// Gemm<float> compiled with AVX-512 (__AVX512F__) uses cider's own kernel (gemm_avx512.hpp)
+// instead: 1.3-1.4x Eigen's speed on 256-wide products, up to 2x on thin ones (bench_nn BM_Gemm);
+// avx512_path() says which products take it.
 
 #include <Eigen/Core>
 
 #include <algorithm>
+#include <type_traits>
+
+#ifdef __AVX512F__
+#include "cider/autodiff/gemm_avx512.hpp"
+#endif
 
 namespace cider {
 
@@ -27,8 +35,17 @@ class Gemm {
     const Eigen::Index k = trans_a ? a.rows() : a.cols();
     const Eigen::Index n = trans_b ? b.rows() : b.cols();
     eigen_assert((trans_b ? b.cols() : b.rows()) == k && c.rows() == m && c.cols() == n);
+#ifdef __AVX512F__
+    if constexpr (std::is_same_v<T, float>) {
+      if (avx512_path(m, n, k)) {
+        gemm_avx512::gemm(m, n, k, a.data(), a.rows(), trans_a, b.data(), b.rows(), trans_b, c.data(), c.rows(), accumulate,
+                          avx512_);
+        return;
+      }
+    }
+#endif
     if (!accumulate) c.setZero();
-    if (m == 1 || n == 1 || k == 1 || m + n + k < 20) {
+    if (unit_or_tiny(m, n, k)) {
       small(c, a, trans_a, b, trans_b);
       return;
     }
@@ -40,7 +57,24 @@ class Gemm {
     else kernel<Eigen::RowMajor, Eigen::RowMajor>(c, a, b, m, n, k, blocking);
   }
 
+  // True if this build computes products of these sizes with the AVX-512 kernel.
+  static constexpr bool avx512_path(Eigen::Index m, Eigen::Index n, Eigen::Index k) {
+    return kAvx512 && !unit_or_tiny(m, n, k);
+  }
+
  private:
+#ifdef __AVX512F__
+  static constexpr bool kAvx512 = std::is_same_v<T, float>;
+  gemm_avx512::Workspace avx512_;
+#else
+  static constexpr bool kAvx512 = false;
+#endif
+
+  // Empty, matrix-vector, outer and tiny products: Eigen's expression path.
+  static constexpr bool unit_or_tiny(Eigen::Index m, Eigen::Index n, Eigen::Index k) {
+    return m <= 1 || n <= 1 || k <= 1 || m + n + k < 20;
+  }
+
   using Buffer = Eigen::Matrix<T, Eigen::Dynamic, 1>;
 
   class Blocking : public Eigen::internal::level3_blocking<T, T> {

@@ -5,8 +5,10 @@
 // no copy of its parameters is needed) over each archive in chunks and keeps (mean, log_std) per
 // task, keyed by a hash of the teacher's parameters. save()/load() persist the cache as a
 // checkpoint directory next to the archives; load() refuses a cache whose hash, task count or
-// sizes differ, so a stale cache is rebuilt instead of used.
+// sizes differ, so a stale cache is rebuilt instead of used. drift() measures how far a policy has
+// moved from the cached teacher on each archive.
 
+#include "cider/autodiff/fused.hpp"
 #include "cider/autodiff/tape.hpp"
 #include "cider/data/archive_store.hpp"
 #include "cider/nn/encoder.hpp"
@@ -39,26 +41,37 @@ class TeacherCache {
              const std::vector<Archive>& archives, std::uint64_t hash, Eigen::Index chunk = 1024) {
     tasks_.clear();
     hash_ = hash;
-    Tape<T> tape;
     for (const Archive& a : archives) {
-      const ReplayBuffer& buf = a.transitions;
-      Task task{Matrix<T>(policy.action_dim(), buf.size()), Matrix<T>(policy.action_dim(), buf.size())};
-      for (Eigen::Index start = 0; start < buf.size(); start += chunk) {
-        const Eigen::Index n = std::min(chunk, buf.size() - start);
-        state_.resize(buf.spec().state_dim, n);
-        images_.resize(buf.spec().cameras.size());
-        for (std::size_t c = 0; c < images_.size(); ++c) images_[c].resize(buf.spec().cameras[c].pixels(), n);
-        for (Eigen::Index j = 0; j < n; ++j) buf.copy_observation_into(state_, images_, j, start + j);
-        tape.reset();
-        std::vector<Var<T>> image_vars;
-        for (const Matrix<T>& m : images_) image_vars.push_back(tape.view(m.data(), m.rows(), m.cols()));
-        const GaussianParams<T> p =
-            policy.forward(tape, store, encoder.forward(tape, store, tape.view(state_.data(), state_.rows(), n), image_vars));
-        task.mean.middleCols(start, n) = p.mean.value();
-        task.log_std.middleCols(start, n) = p.log_std.value();
-      }
+      Task task{Matrix<T>(policy.action_dim(), a.transitions.size()), Matrix<T>(policy.action_dim(), a.transitions.size())};
+      for_each_chunk(encoder, policy, store, a.transitions, chunk, [&](Tape<T>&, const GaussianParams<T>& p, Eigen::Index start) {
+        task.mean.middleCols(start, p.mean.cols()) = p.mean.value();
+        task.log_std.middleCols(start, p.mean.cols()) = p.log_std.value();
+      });
       tasks_.push_back(std::move(task));
     }
+  }
+
+  // How far a policy has moved from the cached teacher: for each archive, the mean over its
+  // states of KL(policy || teacher) (the reverse KL that CIDER minimises). The archives must be
+  // the ones the cache was built from.
+  std::vector<double> drift(const Encoder<T>& encoder, const GaussianPolicy<T>& policy, const ParamStore<T>& store,
+                            const std::vector<Archive>& archives, Eigen::Index chunk = 1024) {
+    if (archives.size() != tasks_.size()) throw std::invalid_argument("TeacherCache::drift: archives differ from the cache's");
+    std::vector<double> kl;
+    for (std::size_t i = 0; i < archives.size(); ++i) {
+      const Task& teacher = tasks_[i];
+      if (teacher.mean.cols() != archives[i].transitions.size())
+        throw std::invalid_argument("TeacherCache::drift: archive " + std::to_string(i) + " differs in size from the cache's");
+      double sum = 0;
+      for_each_chunk(encoder, policy, store, archives[i].transitions, chunk, [&](Tape<T>& tape, const GaussianParams<T>& p, Eigen::Index start) {
+        const Eigen::Index n = p.mean.cols(), d = p.mean.rows();
+        const Var<T> k = gaussian_kl(p.mean, p.log_std, tape.view(teacher.mean.data() + start * d, d, n),
+                                     tape.view(teacher.log_std.data() + start * d, d, n));
+        sum += double(k.value().sum());
+      });
+      kl.push_back(teacher.mean.cols() > 0 ? sum / double(teacher.mean.cols()) : 0.0);
+    }
+    return kl;
   }
 
   void save(const std::filesystem::path& dir) const {
@@ -98,6 +111,24 @@ class TeacherCache {
   std::uint64_t hash() const { return hash_; }
 
  private:
+  // Runs encoder + policy over a buffer's observations in chunks: f(tape, outputs, first column).
+  template <class F>
+  void for_each_chunk(const Encoder<T>& encoder, const GaussianPolicy<T>& policy, const ParamStore<T>& store, const ReplayBuffer& buf,
+                      Eigen::Index chunk, F&& f) {
+    Tape<T> tape;
+    for (Eigen::Index start = 0; start < buf.size(); start += chunk) {
+      const Eigen::Index n = std::min(chunk, buf.size() - start);
+      state_.resize(buf.spec().state_dim, n);
+      images_.resize(buf.spec().cameras.size());
+      for (std::size_t c = 0; c < images_.size(); ++c) images_[c].resize(buf.spec().cameras[c].pixels(), n);
+      for (Eigen::Index j = 0; j < n; ++j) buf.copy_observation_into(state_, images_, j, start + j);
+      tape.reset();
+      std::vector<Var<T>> image_vars;
+      for (const Matrix<T>& m : images_) image_vars.push_back(tape.view(m.data(), m.rows(), m.cols()));
+      f(tape, policy.forward(tape, store, encoder.forward(tape, store, tape.view(state_.data(), state_.rows(), n), image_vars)), start);
+    }
+  }
+
   std::vector<Task> tasks_;
   std::uint64_t hash_ = 0;
   Matrix<T> state_;

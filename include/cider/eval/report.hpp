@@ -45,6 +45,9 @@ struct StageRecord {
   std::int64_t env_steps = 0;
   std::int64_t interventions = 0;  // operator interventions (steps taken over)
   std::int64_t eval_episodes = 0;  // evaluation episodes spent (learning curve and success matrix)
+  // Per earlier task: mean KL(policy || teacher) on its archived states at the stage's end, for
+  // methods that distil from a frozen teacher (empty otherwise).
+  std::vector<double> teacher_kl;
 };
 
 // One run of one method on one task sequence.
@@ -172,6 +175,7 @@ inline json to_json(const RunReport& r) {
     stages.push_back({{"task", r.task_names[k]}, {"learning_curve", detail::curve_to_json(s.curve)}, {"step_budget", s.step_budget},
                       {"wall_time_s", s.wall_time_s}, {"env_steps", s.env_steps}, {"interventions", s.interventions},
                       {"evaluation_episodes", s.eval_episodes}});
+    if (!s.teacher_kl.empty()) stages.back()["teacher_kl"] = s.teacher_kl;
     totals["wall_time_s"] = totals["wall_time_s"].get<double>() + s.wall_time_s;
     totals["env_steps"] = totals["env_steps"].get<std::int64_t>() + s.env_steps;
     totals["interventions"] = totals["interventions"].get<std::int64_t>() + s.interventions;
@@ -285,6 +289,7 @@ inline RunReport run_report_from_json(const json& j, const std::string& where = 
     rec.env_steps = json_get<std::int64_t>(s, "env_steps", at);
     rec.interventions = json_get<std::int64_t>(s, "interventions", at);
     rec.eval_episodes = json_get<std::int64_t>(s, "evaluation_episodes", at);
+    if (s.contains("teacher_kl")) rec.teacher_kl = json_get<std::vector<double>>(s, "teacher_kl", at);
     r.stages.push_back(std::move(rec));
   }
   if (j.contains("reference_curves")) {

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Reproduces the Bullet six-task results in docs/results.md (quick preset, perception
-# observations, the scripted operator in the loop): every method, CIDER and Finetune over 3 seeds,
+# observations, the scripted operator in the loop): every method, CIDER over 5 seeds, Finetune over 3,
 # the ablations over ABLATION_SEEDS (default 1 2 3), then summary tables and figures. Runs JOBS
 # (default 2) single-threaded runs at a time; each run's log is next to its report. Re-running
 # skips finished runs and resumes unfinished online ones; two instances (e.g. pinned to different
@@ -36,6 +36,8 @@ queue=(
   "finetune-s2 --method finetune --seed 2"
   "cider-s3 --method cider --seed 3"
   "finetune-s3 --method finetune --seed 3"
+  "cider-s4 --method cider --seed 4"
+  "cider-s5 --method cider --seed 5"
   "replay-s1 --method replay --seed 1"
   "ewc-s1 --method ewc --seed 1"
 )

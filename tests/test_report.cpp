@@ -72,6 +72,15 @@ TEST_CASE("svg: text is escaped for XML") {
   CHECK(svg::percent_label(1.0) == "100%");
 }
 
+TEST_CASE("svg: labels wrap at spaces, and long names after an underscore or hyphen") {
+  using V = std::vector<std::string>;
+  CHECK(svg::detail::wrap("socket_insertion", 11) == V{"socket_", "insertion"});
+  CHECK(svg::detail::wrap("chip_tray_placement", 11) == V{"chip_tray_", "placement"});
+  CHECK(svg::detail::wrap("cider:routing=frozen", 8) == V{"cider:ro", "uting=fr", "ozen"});  // no joint: cut
+  CHECK(svg::detail::wrap("final success per task", 10) == V{"final", "success", "per task"});
+  CHECK(svg::detail::wrap("a b c d e f g h", 1, 3) == V{"a", "b", "c\xE2\x80\xA6"});
+}
+
 TEST_CASE("svg: heatmap, charts and bars are well-formed and hold the expected text") {
   TempDir dir("svg-");
   const SuccessMatrix s = SuccessMatrix::from_rates({{1.0, 0.6, 0.45}, {std::nan(""), 0.9, 0.7}, {std::nan(""), std::nan(""), 0.8}});

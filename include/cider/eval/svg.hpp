@@ -152,8 +152,9 @@ inline std::size_t utf8_length(std::string_view s) {
 // Approximate rendered width of text in a sans-serif font (no font metrics available).
 inline double text_width(std::string_view s, double size) { return 0.6 * size * double(utf8_length(s)); }
 
-// Greedy word wrap into lines of at most `max_chars` characters (longer words are cut), at
-// most `max_lines` lines, the last one cut with an ellipsis when the text does not fit.
+// Greedy word wrap into lines of at most `max_chars` characters (longer words are cut, after
+// their last '_' or '-' that fits if they have one), at most `max_lines` lines, the last one cut
+// with an ellipsis when the text does not fit.
 inline std::vector<std::string> wrap(const std::string& text, std::size_t max_chars, std::size_t max_lines = 3) {
   std::vector<std::string> lines;
   std::istringstream in(text);
@@ -165,6 +166,8 @@ inline std::vector<std::string> wrap(const std::string& text, std::size_t max_ch
       for (std::size_t n = 0; n < max_chars; ++n)
         do ++cut;
         while (cut < word.size() && (static_cast<unsigned char>(word[cut]) & 0xC0) == 0x80);
+      const std::size_t joint = word.find_last_of("_-", cut - 1);
+      if (joint != std::string::npos && joint > 0) cut = joint + 1;
       words.push_back(word.substr(0, cut));
       word.erase(0, cut);
     }

@@ -25,6 +25,14 @@ def name(r):
     return r.get("label") or r["method"]
 
 
+SHORT = {"socket_insertion": "socket", "toothbrush_hanging": "toothbrush", "phone_box_closing": "phone box",
+         "connector_plugging": "connector", "safety_hook_coupling": "hook", "chip_tray_placement": "tray"}
+
+
+def short(task):
+    return SHORT.get(task, task)
+
+
 def pct(x):
     return "" if x is None else f"{100 * x:.1f}"
 
@@ -174,7 +182,7 @@ def main():
             T_run = len(runs[0]["tasks"])
             last = [statistics.mean(r["success_matrix"]["mean"][i][T_run - 1] for r in runs) for i in range(T_run)]
             seeds = ", ".join(str(r["seeds"][0]) for r in runs)
-            print(f"| {label} | {', '.join(runs[0]['tasks'])} | {seeds} | {pct(m)} ± {pct(s)} | "
+            print(f"| {label} | {', '.join(short(t) for t in runs[0]['tasks'])} | {seeds} | {pct(m)} ± {pct(s)} | "
                   f"{' / '.join(pct(f) for f in finals)} | {', '.join(pct(x) for x in last)} |")
 
 if __name__ == "__main__":

@@ -49,6 +49,7 @@ ablations=(
   "ratio-n0.5 --order 2,3 --ratio 2 --label cider:ratio=n0.5"
   "ratio-n1 --order 2,3 --ratio 1 --label cider:ratio=n1"
   "ratio-n2 --order 2,3 --ratio 0.5 --label cider:ratio=n2"
+  "distill6-n0.5 --ratio 2 --label cider:ratio=n0.5,six-tasks"
   "init-continue --order 0,1,2,3 --label cider:init=continue"
   "init-scratch --order 0,1,2,3 --scratch-stage 4 --label cider:init=scratch"
   "order-345612 --order 2,3,4,5,0,1 --label cider:order=345612"
@@ -70,5 +71,5 @@ printf '%s\n' "bc-s1 --method bc" "td3bc-s1 --method td3bc" "sac_offline-s1 --me
   xargs -P "$jobs" -I{} bash -c 'run {} --seed 1 --data experts-s1'
 
 "$bin" summary cider-s*/ finetune-s*/ replay-s1 ewc-s1 experts-s1 bc-s1 td3bc-s1 sac_offline-s1 discorl-s1 --out summary-methods
-"$bin" summary cider-s*/ ablation-routing-*/ ablation-sampling-*/ --out summary-ablations
+"$bin" summary cider-s*/ ablation-routing-*/ ablation-sampling-*/ ablation-distill6-*/ --out summary-ablations
 for group in order-345612 order-142536 init ratio loss; do "$bin" summary ablation-$group*/ --out summary-$group; done

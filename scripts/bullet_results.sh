@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Reproduces the Bullet six-task results in docs/results.md (quick preset, perception
-# observations, the scripted operator in the loop): every method, CIDER over 5 seeds, Finetune over 3,
-# the ablations over ABLATION_SEEDS (default 1 2 3), then summary tables and figures. Runs JOBS
-# (default 2) single-threaded runs at a time; each run's log is next to its report. Re-running
-# skips finished runs and resumes unfinished online ones; two instances (e.g. pinned to different
-# CPUs) share the queue without running the same run twice.
+# observations, the scripted operator in the loop): every method, CIDER over 5 seeds, Finetune
+# and Replay over 3, the ablations over ABLATION_SEEDS (default 1 2 3), then summary tables and
+# figures. Runs JOBS (default 2) single-threaded runs at a time; each run's log is next to its
+# report. Re-running skips finished runs and resumes unfinished online ones; two instances (e.g.
+# pinned to different CPUs) share the queue without running the same run twice.
 # Usage: scripts/bullet_results.sh [build dir] [output dir]
 set -euo pipefail
 build=${1:-build}
@@ -39,6 +39,8 @@ queue=(
   "cider-s4 --method cider --seed 4"
   "cider-s5 --method cider --seed 5"
   "replay-s1 --method replay --seed 1"
+  "replay-s2 --method replay --seed 2"
+  "replay-s3 --method replay --seed 3"
   "ewc-s1 --method ewc --seed 1"
 )
 # The ablations, each over the seeds in ABLATION_SEEDS (default 1 2 3), most informative first.
@@ -70,6 +72,6 @@ printf '%s\n' "${queue[@]:1}" | xargs -P "$jobs" -I{} bash -c 'run {}'
 printf '%s\n' "bc-s1 --method bc" "td3bc-s1 --method td3bc" "sac_offline-s1 --method sac_offline" "discorl-s1 --method discorl" |
   xargs -P "$jobs" -I{} bash -c 'run {} --seed 1 --data experts-s1'
 
-"$bin" summary cider-s*/ finetune-s*/ replay-s1 ewc-s1 experts-s1 bc-s1 td3bc-s1 sac_offline-s1 discorl-s1 --out summary-methods
+"$bin" summary cider-s*/ finetune-s*/ replay-s*/ ewc-s1 experts-s1 bc-s1 td3bc-s1 sac_offline-s1 discorl-s1 --out summary-methods
 "$bin" summary cider-s*/ ablation-routing-*/ ablation-sampling-*/ ablation-distill6-*/ --out summary-ablations
 for group in order-345612 order-142536 init ratio loss; do "$bin" summary ablation-$group*/ --out summary-$group; done

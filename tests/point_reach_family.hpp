@@ -1,12 +1,10 @@
 #pragma once
-// The small PointReach problem the learning tests share: a family of conflicting tasks with their
-// scripted operators, and the 64-wide learner that solves one task in a few hundred env steps.
+// The small PointReach learner the learning tests share (their tasks are cider::PointReachTasks):
+// 64-wide networks that solve one task in a few hundred env steps.
 
 #include "cider/algo/point_reach_tasks.hpp"
 
 namespace cider::test {
-
-using ReachFamily = PointReachTasks;  // the first n tasks of a PointReach family with their operators
 
 // 64-wide networks, batch 128, the entropy target of 2-D actions.
 inline RlpdConfig small_rlpd() {

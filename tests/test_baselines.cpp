@@ -13,7 +13,6 @@
 #include <iostream>
 
 using namespace cider;
-using test::ReachFamily;
 using test::small_rlpd;
 using M = Matrix<double>;
 
@@ -338,7 +337,7 @@ TEST_CASE("TD3+BC updates the actor and all targets every policy_delay-th critic
 }
 
 TEST_CASE("sequential offline SAC and TD3+BC train on the current task's dataset only, continuing from the previous stage") {
-  ReachFamily family(2);
+  PointReachTasks family(2);
   std::vector<Archive> data;
   for (int k = 0; k < 2; ++k) data.push_back(Archive{"reach" + std::to_string(k), synthetic_buffer(6, 2, 64, 20 + k, random_action), 64});
   RlpdConfig rl = tiny_rlpd();
@@ -379,7 +378,7 @@ TEST_CASE("sequential offline SAC and TD3+BC train on the current task's dataset
 TEST_CASE("DisCoRL: the student matches each of two clearly different experts on that expert's states") {
   // Two experts with opposite mean-head biases; the tasks' states differ in their cue coordinates
   // (4, 5), as PointReach's do, so one student can tell them apart.
-  ReachFamily family(2);
+  PointReachTasks family(2);
   ActorCriticConfig arch = small_rlpd().model;
   const ObservationSpec spec = family.envs[0]->observation_spec();
   std::vector<PolicySnapshot<float>> experts;
@@ -432,7 +431,7 @@ TEST_CASE("bad baseline configurations are refused with errors that say what is 
   CHECK_THROWS_WITH_AS(td3.validate(), doctest::Contains("policy_delay"), std::invalid_argument);
   CHECK_THROWS_WITH_AS(offline_rl_from_string("cql"), doctest::Contains("td3bc, sac"), std::invalid_argument);
 
-  ReachFamily family(2);
+  PointReachTasks family(2);
   std::vector<Archive> data;
   for (int k = 0; k < 2; ++k) data.push_back(Archive{"reach" + std::to_string(k), synthetic_buffer(6, 2, 16, k, random_action), 16});
   SequentialOfflineRlConfig rl;
@@ -494,7 +493,7 @@ double seconds_since(std::chrono::steady_clock::time_point t) {
 // Only what the definitions guarantee is asserted here; the learning outcomes are printed.
 TEST_CASE("every baseline runs end to end on two conflicting PointReach tasks") {
   test::TempDir dir("cider_baselines");
-  ReachFamily family(2);  // goals at 0 and 120 degrees (the 3-task family's first two)
+  PointReachTasks family(2);  // goals at 0 and 120 degrees (the 3-task family's first two)
   const std::uint64_t seed = 3;
 
   // Independent experts with unbounded archives: the datasets and teachers of the offline methods.
@@ -578,7 +577,7 @@ TEST_CASE("every baseline runs end to end on two conflicting PointReach tasks") 
 
 TEST_CASE("an experts run's directory loads back as the offline baselines' data; a wrong one is refused, naming the file") {
   test::TempDir dir("cider_expert_run");
-  ReachFamily family(2);
+  PointReachTasks family(2);
   ContinualConfig ec = small_continual();
   ec.trainer.max_env_steps = 300;
   ec.trainer.eval_interval = 0;

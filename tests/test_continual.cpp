@@ -9,7 +9,6 @@
 #include <map>
 
 using namespace cider;
-using test::ReachFamily;
 
 namespace {
 
@@ -41,7 +40,7 @@ TEST_CASE("on three conflicting PointReach tasks Finetune forgets and Interactiv
   test::TempDir dir("cider_continual");
   std::map<std::string, std::vector<StageResult>> runs;
   for (const bool distill : {false, true}) {
-    ReachFamily family(3);
+    PointReachTasks family(3);
     InteractiveDistillation<float> method(family.tasks(), small_config(distill), 3, dir.path / (distill ? "id" : "finetune"), nullptr);
     runs[distill ? "id" : "finetune"] = method.run();
   }
@@ -87,18 +86,18 @@ TEST_CASE("an interrupted continual run resumes after its last completed stage a
   cfg.trainer.max_env_steps = 600;
   std::vector<StageResult> straight;
   {
-    ReachFamily family(3);
+    PointReachTasks family(3);
     InteractiveDistillation<float> method(family.tasks(), cfg, 4, dir.path / "straight", nullptr);
     straight = method.run();
   }
   {
-    ReachFamily family(3);
+    PointReachTasks family(3);
     auto two = family.tasks();
     two.pop_back();  // the run "stops" after two stages
     InteractiveDistillation<float> method(two, cfg, 4, dir.path / "interrupted", nullptr);
     method.run();
   }
-  ReachFamily family(3);
+  PointReachTasks family(3);
   InteractiveDistillation<float> resumed(family.tasks(), cfg, 4, dir.path / "interrupted", nullptr);
   const auto& results = resumed.run();
   REQUIRE(results.size() == 3);
@@ -121,7 +120,7 @@ TEST_CASE("Finetune+Replay mixes every old transition into the replay buffer; sc
   cfg.archive.capacity = 0;  // unbounded: all old transitions
   cfg.trainer.max_env_steps = 300;
   cfg.trainer.stop_on_success = false;
-  ReachFamily family(3);
+  PointReachTasks family(3);
   InteractiveDistillation<float> method(family.tasks(), cfg, 6, dir.path / "replay", nullptr);
   std::vector<long long> online_sizes, old_sizes;
   StageHooks<float> hooks;
@@ -144,7 +143,7 @@ TEST_CASE("Finetune+Replay mixes every old transition into the replay buffer; sc
   ContinualConfig scratch = small_config(false);
   scratch.trainer.max_env_steps = 100;
   scratch.scratch_stage = 1;
-  ReachFamily family2(2);
+  PointReachTasks family2(2);
   InteractiveDistillation<float> s(family2.tasks(), scratch, 7, dir.path / "scratch", nullptr);
   std::vector<VectorX<float>> actor_at_start;
   StageHooks<float> h;

@@ -4,6 +4,7 @@
 #include "cider/autodiff/grad_check.hpp"
 #include "cider/env/point_reach.hpp"
 #include "point_reach_family.hpp"
+#include "test_util.hpp"
 
 #include <filesystem>
 
@@ -107,7 +108,8 @@ TEST_CASE("replay buffer: restoring into another capacity keeps every live trans
   const auto fill = [&](ReplayBuffer& b, int n) {
     for (int i = 0; i < n; ++i) b.add(make_obs(spec, float(i)), Vector::Zero(2), 0, make_obs(spec, float(i + 1)), false, false, false);
   };
-  const auto dir = std::filesystem::temp_directory_path() / ("cider_ring_" + std::to_string(::getpid()));
+  const test::TempDir tmp("cider_ring");
+  const auto dir = tmp.path / "ckpt";
   ReplayBuffer partial(spec, 2, 4), wrapped(spec, 2, 4);
   fill(partial, 3);
   fill(wrapped, 6);
@@ -138,7 +140,6 @@ TEST_CASE("replay buffer: restoring into another capacity keeps every live trans
   again.commit();
   CHECK(same.states() == wrapped.states());
   CHECK(same.terminated() == wrapped.terminated());
-  std::filesystem::remove_all(dir);
 }
 
 TEST_CASE("symmetric sampling takes half the batch from each buffer, or all from the non-empty one") {
@@ -342,8 +343,8 @@ TEST_CASE("without learner steps the same loop stays far below the criterion") {
 }
 
 TEST_CASE("resuming from a checkpoint continues exactly as an uninterrupted run") {
-  const auto dir = std::filesystem::temp_directory_path() / ("cider_resume_" + std::to_string(::getpid()));
-  std::filesystem::remove_all(dir);
+  const test::TempDir tmp("cider_resume");
+  const auto dir = tmp.path / "ckpt";
   TrainerConfig straight = reach_trainer(500);
   straight.stop_on_success = false;
   ReachRun reference(4, straight);
@@ -372,12 +373,11 @@ TEST_CASE("resuming from a checkpoint continues exactly as an uninterrupted run"
   }
   CHECK(reference.trainer.online().states().leftCols(reference.trainer.online().size()) ==
         resumed.trainer.online().states().leftCols(resumed.trainer.online().size()));
-  std::filesystem::remove_all(dir);
 }
 
 TEST_CASE("a run that misses the criterion hands over its best evaluated parameters, also after a resume") {
-  const auto dir = std::filesystem::temp_directory_path() / ("cider_best_" + std::to_string(::getpid()));
-  std::filesystem::remove_all(dir);
+  const test::TempDir tmp("cider_best");
+  const auto dir = tmp.path / "ckpt";
   TrainerConfig tc = reach_trainer(1500);
   tc.success_streak = 1000;  // never met: every run ends by the budget, right after an evaluation (1500 = 6 x 250)
   tc.checkpoint_dir = dir.string();
@@ -401,7 +401,6 @@ TEST_CASE("a run that misses the criterion hands over its best evaluated paramet
     CHECK(r->trainer.state().restored_best);
     for (int g = 0; g < store.num_groups(); ++g) CHECK(r->learner.model().store.values(g) == handed_over[std::size_t(g)]);
   }
-  std::filesystem::remove_all(dir);
 
   tc.restore_best = false;
   tc.checkpoint_dir.clear();

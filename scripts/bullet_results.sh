@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Reproduces the Bullet six-task results in docs/results.md (quick preset, perception
-# observations, the scripted operator in the loop): every method, CIDER over 5 seeds, Finetune
-# and Replay over 3, the ablations over ABLATION_SEEDS (default 1 2 3), then summary tables and
-# figures. Runs JOBS (default 2) single-threaded runs at a time; each run's log is next to its
+# observations, the scripted operator in the loop): CIDER, Finetune, Finetune + Replay, the
+# single-task experts and DisCoRL (distilled from those experts) over SEEDS (default 1 2 3 4 5),
+# EWC and the other offline baselines on seed 1, the ablations over ABLATION_SEEDS (default
+# 1 2 3; ABLATION_SEEDS="" skips them), then summary tables and figures. Runs JOBS (default 2) single-threaded runs at a time; each run's log is next to its
 # report. Re-running skips finished runs and resumes unfinished online ones; two instances (e.g.
 # pinned to different CPUs) share the queue without running the same run twice.
 # Usage: scripts/bullet_results.sh [build dir] [output dir]
@@ -27,22 +28,13 @@ run() {  # run <name> <driver arguments...>
 export -f run
 export bin out
 
-# The experts run comes first: the offline methods learn from its recorded transitions.
-queue=(
-  "experts-s1 --method experts --seed 1"
-  "cider-s1 --method cider --seed 1"
-  "finetune-s1 --method finetune --seed 1"
-  "cider-s2 --method cider --seed 2"
-  "finetune-s2 --method finetune --seed 2"
-  "cider-s3 --method cider --seed 3"
-  "finetune-s3 --method finetune --seed 3"
-  "cider-s4 --method cider --seed 4"
-  "cider-s5 --method cider --seed 5"
-  "replay-s1 --method replay --seed 1"
-  "replay-s2 --method replay --seed 2"
-  "replay-s3 --method replay --seed 3"
-  "ewc-s1 --method ewc --seed 1"
-)
+# The experts runs record the transitions DisCoRL and the offline methods learn from.
+seeds=(${SEEDS:-1 2 3 4 5})
+queue=()
+for method in cider finetune replay experts; do
+  for seed in "${seeds[@]}"; do queue+=("$method-s$seed --method $method --seed $seed"); done
+done
+queue+=("ewc-s1 --method ewc --seed 1")
 # The ablations, each over the seeds in ABLATION_SEEDS (default 1 2 3), most informative first.
 ablations=(
   "routing-both --routing both --label cider:routing=both"
@@ -62,16 +54,18 @@ ablations=(
   "loss-mse --order 0,1 --loss mse --label cider:loss=mse"
 )
 for a in "${ablations[@]}"; do
-  for seed in ${ABLATION_SEEDS:-1 2 3}; do
+  for seed in ${ABLATION_SEEDS-1 2 3}; do
     set -- $a
     queue+=("ablation-$1-s$seed --method cider --seed $seed ${a#* }")
   done
 done
-run ${queue[0]}
-printf '%s\n' "${queue[@]:1}" | xargs -P "$jobs" -I{} bash -c 'run {}'
-printf '%s\n' "bc-s1 --method bc" "td3bc-s1 --method td3bc" "sac_offline-s1 --method sac_offline" "discorl-s1 --method discorl" |
-  xargs -P "$jobs" -I{} bash -c 'run {} --seed 1 --data experts-s1'
+printf '%s\n' "${queue[@]}" | xargs -P "$jobs" -I{} bash -c 'run {}'
+offline=()
+for seed in "${seeds[@]}"; do offline+=("discorl-s$seed --method discorl --seed $seed --data experts-s$seed"); done
+for method in bc td3bc sac_offline; do offline+=("$method-s1 --method $method --seed 1 --data experts-s1"); done
+printf '%s\n' "${offline[@]}" | xargs -P "$jobs" -I{} bash -c 'run {}'
 
-"$bin" summary cider-s*/ finetune-s*/ replay-s*/ ewc-s1 experts-s1 bc-s1 td3bc-s1 sac_offline-s1 discorl-s1 --out summary-methods
+"$bin" summary cider-s*/ finetune-s*/ replay-s*/ ewc-s1 experts-s*/ bc-s1 td3bc-s1 sac_offline-s1 discorl-s*/ --out summary-methods
+[ -n "${ABLATION_SEEDS-1 2 3}" ] || exit 0
 "$bin" summary cider-s*/ ablation-routing-*/ ablation-sampling-*/ ablation-distill6-*/ --out summary-ablations
 for group in order-345612 order-142536 init ratio loss; do "$bin" summary ablation-$group*/ --out summary-$group; done

@@ -217,6 +217,53 @@ TEST_CASE("actor loss is alpha * mean(log pi) - min Q, and the temperature moves
   CHECK(alpha_before == doctest::Approx(0.01));
 }
 
+TEST_CASE("behaviour cloning: the demonstration columns' squared action error, its gradient, and the actor loss it joins") {
+  const ObservationSpec spec{3, {}};
+  RlpdConfig cfg = tiny_config();
+  cfg.bc_weight = 0.7;
+  Rlpd<double> learner(spec, 2, cfg, 11);
+  make_critic_constant(learner.model(), groups::critic, {0.4, 0.7});
+  ReplayBuffer online(spec, 2, 32), demo(spec, 2, 32);
+  std::mt19937_64 rng(12);
+  fill_buffer<double>(online, 16, rng);
+  fill_buffer<double>(demo, 16, rng);
+  const Batch<double>& b = learner.sample(online, demo);
+  REQUIRE(b.demo_begin == 4);  // batch 8: the second half from the demonstrations
+  const auto& m = learner.model();
+  Tape<double> t;
+  const M mode = m.policy.mode(t, m.store, m.encoder.forward(t, m.store, t.constant(b.state))).value();
+  double expected = 0;
+  for (Eigen::Index j = b.demo_begin; j < b.size(); ++j) expected += (mode.col(j) - b.action.col(j)).squaredNorm();
+  expected /= double(b.size() - b.demo_begin);
+  t.reset();
+  CHECK(learner.bc_loss(t, learner.model().store, b).value()(0, 0) == doctest::Approx(expected));
+
+  auto& store = learner.model().store;
+  const GroupMask actor_mask = cfg.routing.mask(streams::actor, store);
+  const GradCheckResult r = check_param_gradient(store, actor_mask, [&](Tape<double>& tape, ParamStore<double>& s) {
+    return learner.bc_loss(tape, s, b);
+  });
+  INFO(r.worst);
+  CHECK(r.ok);
+
+  // The update's actor loss is RLPD's plus bc_weight times the term (constant critics: -0.4).
+  const double alpha = m.alpha();
+  RlpdStats stats;
+  learner.actor_and_temperature_update(b, stats);
+  CHECK(stats.actor_loss == doctest::Approx(-alpha * stats.entropy - 0.4 + 0.7 * expected));
+
+  // Repeated updates on this batch pull the deterministic actions towards the recorded ones.
+  for (int i = 0; i < 200; ++i) learner.actor_and_temperature_update(b, stats);
+  t.reset();
+  CHECK(learner.bc_loss(t, learner.model().store, b).value()(0, 0) < 0.5 * expected);
+
+  // An all-online batch has no demonstration columns: the term is zero.
+  const Batch<double>& online_only = learner.sample(online, ReplayBuffer(spec, 2, 4));
+  CHECK(online_only.demo_begin == online_only.size());
+  t.reset();
+  CHECK(learner.bc_loss(t, learner.model().store, online_only).value()(0, 0) == 0.0);
+}
+
 TEST_CASE("composed critic and actor losses match finite differences, with images") {
   const ObservationSpec spec = spec_with_camera();
   RlpdConfig cfg = tiny_config();

@@ -28,6 +28,9 @@ target_include_directories(cider_bullet_tasks SYSTEM PRIVATE ${BULLET_INCLUDE_DI
 add_executable(cider_render_tasks tools/render_tasks.cpp)
 target_link_libraries(cider_render_tasks PRIVATE cider_bullet_tasks cider_local_flags)
 
+add_executable(cider_inspect_policy tools/inspect_policy.cpp)
+target_link_libraries(cider_inspect_policy PRIVATE cider_bullet_tasks cider_local_flags)
+
 if(CIDER_BUILD_TESTS)
   find_package(doctest REQUIRED)
   include(doctest)

@@ -183,6 +183,7 @@ int main(int argc, char** argv) {
     Suite suite = make_suite(suite_name, num_tasks, order, clearance_mm);
     ContinualConfig cfg;
     cfg.rlpd.target_entropy = suite.info.target_entropy;
+    cfg.rlpd.bc_weight = suite.info.bc_weight;
     BaselineOptions baselines;
     if (preset == "quick") {
       cfg = quick_preset(cfg, suite.info);

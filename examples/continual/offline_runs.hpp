@@ -78,6 +78,7 @@ std::vector<cider::OfflineStageResult> run_offline(const std::string& method, co
     SequentialOfflineRlConfig c;
     c.algorithm = method == "td3bc" ? OfflineRl::Td3Bc : OfflineRl::Sac;
     c.rlpd = cfg.rlpd;
+    c.rlpd.bc_weight = 0;  // the paper's offline SAC; its data is all demonstrations (learner.step(data, data))
     c.td3bc = o.td3bc;
     c.steps = o.rl_steps;
     c.run = run;

@@ -56,6 +56,7 @@ inline json to_json(const RlpdConfig& c) {
           {"critic_actor_ratio", c.critic_actor_ratio},
           {"target_entropy", c.target_entropy},
           {"entropy_backup", c.entropy_backup},
+          {"bc_weight", c.bc_weight},
           {"augment_pad", c.augment_pad},
           {"routing", router_to_json(c.routing)}};
 }
@@ -73,6 +74,7 @@ inline RlpdConfig rlpd_config_from_json(const json& j, const std::string& where 
       .read("critic_actor_ratio", c.critic_actor_ratio)
       .read("target_entropy", c.target_entropy)
       .read("entropy_backup", c.entropy_backup)
+      .read("bc_weight", c.bc_weight)
       .read("augment_pad", c.augment_pad)
       .nested("routing", [&](const json& v, const std::string&) { c.routing = router_from_json(v); })
       .finish();

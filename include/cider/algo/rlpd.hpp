@@ -15,6 +15,7 @@
 #include "cider/optim/adam.hpp"
 #include "cider/optim/polyak.hpp"
 
+#include <cmath>
 #include <functional>
 #include <memory>
 #include <random>
@@ -31,6 +32,10 @@ struct RlpdConfig {
   int critic_actor_ratio = 2;
   double target_entropy = -3.5;
   bool entropy_backup = true;
+  // Weight of a behaviour-cloning term in the actor loss: over the batch's demonstration columns
+  // (demonstrations and interventions), the mean squared distance between the deterministic action
+  // tanh(mu(s)) and the recorded action, summed over action dimensions. 0 (the paper's RLPD) is off.
+  double bc_weight = 0;
   int augment_pad = 4;  // random-crop padding for camera images (0 = off)
   GradientRouter routing = GradientRouter::preset("default");
 
@@ -43,6 +48,7 @@ struct RlpdConfig {
     require(batch_size >= 2, "batch_size must be at least 2");
     require(critic_actor_ratio >= 1, "critic_actor_ratio must be at least 1");
     require(augment_pad >= 0, "augment_pad must be non-negative");
+    require(bc_weight >= 0 && std::isfinite(bc_weight), "bc_weight must be finite and non-negative");
   }
 };
 
@@ -116,6 +122,16 @@ class Rlpd {
     return {mean(scale(s.log_prob, alpha) - q), s.log_prob};
   }
 
+  // Mean over the demonstration columns of b of |tanh(mu(s)) - a|^2 (0 x 0 loss if there are none).
+  template <class Store>
+  Var<T> bc_loss(Tape<T>& t, Store& store, const Batch<T>& b) {
+    const Eigen::Index demos = b.size() - b.demo_begin;
+    bc_mask_.setZero(model_.action_dim(), b.size());
+    if (demos > 0) bc_mask_.rightCols(demos).setConstant(T(1) / T(demos));
+    const Var<T> z = model_.encoder.forward(t, store, view(t, b.state), images(t, b.image));
+    return sum(mul(square(model_.policy.mode(t, store, z) - view(t, b.action)), view(t, bc_mask_)));
+  }
+
   // One critic update on a given batch; returns the loss. Updates the Polyak targets.
   double critic_update(const Batch<T>& b) {
     fill_normal(eps_, model_.action_dim(), b.size());
@@ -134,7 +150,9 @@ class Rlpd {
   void actor_and_temperature_update(const Batch<T>& b, RlpdStats& stats) {
     fill_normal(eps_, model_.action_dim(), b.size());
     tape_actor_.reset(actor_mask_);
-    const auto [loss, log_prob] = actor_loss(tape_actor_, model_.store, b, eps_, model_.alpha());
+    auto [loss, log_prob] = actor_loss(tape_actor_, model_.store, b, eps_, model_.alpha());
+    if (config_.bc_weight > 0 && b.demo_begin < b.size())
+      loss = loss + scale(bc_loss(tape_actor_, model_.store, b), T(config_.bc_weight));
     tape_actor_.backward(loss);
     if (actor_gradient_hook_) actor_gradient_hook_(model_.store);
     report_.record(streams::actor, model_.store);
@@ -214,7 +232,7 @@ class Rlpd {
   Tape<T> tape_target_, tape_critic_, tape_actor_, tape_temperature_;
   Batch<T> batch_;
   std::vector<RandomCrop<T>> crops_;
-  Matrix<T> eps_, target_;
+  Matrix<T> eps_, target_, bc_mask_;
   std::vector<Var<T>> image_vars_;
   RoutingReport report_;
   double last_q_mean_ = 0;

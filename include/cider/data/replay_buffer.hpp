@@ -28,6 +28,7 @@ struct Batch {
   Matrix<T> action;                             // action_dim x B, in (-1, 1)
   Matrix<T> reward;                             // 1 x B
   Matrix<T> not_terminated;                     // 1 x B: 0 where the episode terminated
+  Eigen::Index demo_begin = 0;                  // columns [demo_begin, B) come from demonstrations
 
   void resize(const ObservationSpec& spec, int action_dim, Eigen::Index batch) {
     state.resize(spec.state_dim, batch);
@@ -252,6 +253,7 @@ void sample_symmetric(const ReplayBuffer& online, const ReplayBuffer& demo, Batc
   if (online.empty()) from_online = 0;
   online.sample_into(batch, 0, from_online, rng);
   demo.sample_into(batch, from_online, n - from_online, rng);
+  batch.demo_begin = from_online;
 }
 
 }  // namespace cider

@@ -1,0 +1,54 @@
+#!/usr/bin/env python3
+"""The single-task table of docs/results.md from run directories <variant>-s<seed>/report.json.
+
+Usage: single_task_table.py DIR [label=prefix ...]   (default: the variants single_task_results.sh runs)
+Per task: the deterministic success S on the 5 x 20 evaluation sets per seed (%), then (a, b):
+a = runs at >= 95%, b = runs that, once an evaluation reached >= 90%, never evaluated below 80%."""
+import glob, json, os, re, sys
+
+TASKS = ['socket_insertion', 'toothbrush_hanging', 'phone_box_closing', 'connector_plugging',
+         'safety_hook_coupling', 'chip_tray_placement']
+DEFAULT = ['RLPD as in the paper=base', 'gamma 0.99=g99', 'bc_weight 0.1=bc01', 'bc_weight 1 (default)=bc1',
+           'chip tray alone, bc_weight 1=tray-expbc']
+
+
+def runs(root, prefix):
+    out = []
+    for d in sorted(glob.glob(os.path.join(root, prefix + '-s*'))):
+        if re.search(r'-s\d+$', d) and os.path.exists(d + '/report.json'):
+            out.append(json.load(open(d + '/report.json')))
+    return out
+
+
+def cell(reports, task):
+    rates, good, stable = [], 0, 0
+    for r in reports:
+        if task not in r['tasks'] or r['tasks'].index(task) >= len(r['stages']):
+            continue
+        i = r['tasks'].index(task)
+        s = r['success_matrix']['mean'][i][i]
+        curve = r['stages'][i]['learning_curve']['success']
+        rates.append('%d' % round(100 * s))
+        good += s >= 0.95
+        first = next((k for k, v in enumerate(curve) if v >= 0.9), None)
+        stable += first is not None and min(curve[first:]) >= 0.8
+    return rates, good, stable
+
+
+def main():
+    root = sys.argv[1] if len(sys.argv) > 1 else '.'
+    print('| variant | runs | ' + ' | '.join(TASKS) + ' | >= 95% | holds |')
+    print('|' + '---|' * (len(TASKS) + 4))
+    for arg in sys.argv[2:] or DEFAULT:
+        label, prefix = arg.split('=', 1)
+        reports = runs(root, prefix)
+        cells, good, stable, n = [], 0, 0, 0
+        for t in TASKS:
+            rates, g, s = cell(reports, t)
+            cells.append('%s (%d, %d)' % (' / '.join(rates), g, s) if rates else '')
+            good, stable, n = good + g, stable + s, n + len(rates)
+        print('| %s | %d | %s | %d / %d | %d / %d |' % (label, len(reports), ' | '.join(cells), good, n, stable, n))
+
+
+if __name__ == '__main__':
+    main()

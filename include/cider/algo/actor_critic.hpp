@@ -33,6 +33,23 @@ struct ActorCriticConfig {
   int critic_members = 2;
   MlpConfig critic_mlp{{256, 256}, true, Activation::Tanh, 1};
   double init_temperature = 0.01;
+
+  template <class Self, class Visit>
+  static void fields(Self& c, Visit& v) {
+    using detail::Range;
+    v.number("state_features", c.state_features, Range::closed(0, detail::kMaxWidth));  // 0: the state passes through
+    v.number("trunk_features", c.trunk_features, Range::closed(0, detail::kMaxWidth));
+    v.number("image_features", c.image_features, Range::closed(1, detail::kMaxWidth));
+    v.number("num_masks", c.num_masks, Range::closed(1, 1024));
+    v.section("actor", c.actor_trunk);
+    v.number("log_std_min", c.log_std_min, Range::closed(-100, 100));
+    v.number("log_std_max", c.log_std_max, Range::closed(-100, 100));
+    v.require(c.log_std_min < c.log_std_max, "log_std_min must be below log_std_max");
+    v.number("critic_members", c.critic_members, Range::closed(1, 1024));
+    v.section("critic", c.critic_mlp);
+    v.number("init_temperature", c.init_temperature, Range::left_open(0, 1e6));
+  }
+  void validate(const std::string& where = "ActorCriticConfig") const { detail::check_config(*this, where); }
 };
 
 template <class T>
@@ -40,7 +57,7 @@ class ActorCritic {
  public:
   ActorCritic(const ObservationSpec& spec, int action_dim, const ActorCriticConfig& config, std::uint64_t seed)
       : spec_(spec), action_dim_(action_dim), config_(config) {
-    if (!(config.init_temperature > 0)) throw std::invalid_argument("ActorCritic: init_temperature must be positive");
+    config.validate("ActorCritic");
     std::mt19937_64 rng(seed);
     EncoderConfig ec;
     ec.state_dim = spec.state_dim;

@@ -45,12 +45,27 @@ struct ContinualConfig {
   int eval_sets = 5;
   int eval_episodes = 20;      // per set
 
-  void validate() const {
-    rlpd.validate();
-    trainer.validate();
-    if (!(distill_ratio >= 0)) throw std::invalid_argument("ContinualConfig: distill_ratio must be non-negative");
-    if (distill_batch <= 0 || eval_sets <= 0 || eval_episodes <= 0)
-      throw std::invalid_argument("ContinualConfig: distill_batch, eval_sets and eval_episodes must be positive");
+  template <class Self, class Visit>
+  static void fields(Self& c, Visit& v) {
+    using detail::Range;
+    v.section("rlpd", c.rlpd);
+    v.section("trainer", c.trainer);
+    v.section("archive", c.archive);
+    v.value("distill", c.distill);
+    v.value("replay_old", c.replay_old);
+    v.value("loss", c.loss);
+    v.value("sampling", c.sampling);
+    v.number("distill_ratio", c.distill_ratio, Range::closed(0, 1000));
+    v.number("distill_batch", c.distill_batch, Range::closed(1, detail::kMaxBatch));
+    v.number("distill_lr", c.distill_adam.lr, AdamConfig::kLr);
+    v.number("scratch_stage", c.scratch_stage, Range::closed(-1, detail::kMaxEpisodes));
+    v.value("scratch_every_stage", c.scratch_every_stage);
+    v.number("eval_sets", c.eval_sets, Range::closed(1, 1000));
+    v.number("eval_episodes", c.eval_episodes, Range::closed(1, detail::kMaxEpisodes));
+  }
+  void validate(const std::string& where = "ContinualConfig") const {
+    detail::check_config(*this, where);
+    distill_adam.validate(where + ".distill_adam");
   }
 };
 

@@ -49,14 +49,27 @@ struct TrainerConfig {
   std::string checkpoint_dir;       // empty: no checkpoints
   long long checkpoint_interval = 5000;  // env steps between checkpoints (taken at episode ends)
 
-  void validate() const {
-    if (success_streak < 1) throw std::invalid_argument("TrainerConfig: success_streak must be at least 1");
-    if (demonstrations < 0 || max_env_steps <= 0 || learner_steps_per_env_step < 0 || eval_episodes <= 0 ||
-        online_capacity <= 0 || demo_capacity <= 0 || learning_starts < 0 || eval_interval < 0)
-      throw std::invalid_argument("TrainerConfig: counts must be non-negative and capacities, budget, eval_episodes positive");
-    if (!(success_threshold >= 0 && success_threshold <= 1))
-      throw std::invalid_argument("TrainerConfig: success_threshold must be in [0, 1]");
+  template <class Self, class Visit>
+  static void fields(Self& c, Visit& v) {
+    using detail::Range;
+    v.number("demonstrations", c.demonstrations, Range::closed(0, detail::kMaxEpisodes));
+    v.number("max_env_steps", c.max_env_steps, Range::closed(1, detail::kMaxSteps));
+    v.number("learner_steps_per_env_step", c.learner_steps_per_env_step, Range::closed(0, 1000));
+    v.number("learning_starts", c.learning_starts, Range::closed(0, detail::kMaxSteps));
+    v.number("eval_interval", c.eval_interval, Range::closed(0, detail::kMaxSteps));
+    v.number("eval_episodes", c.eval_episodes, Range::closed(1, detail::kMaxEpisodes));
+    v.number("success_threshold", c.success_threshold, Range::closed(0, 1));
+    v.number("success_streak", c.success_streak, Range::closed(1, detail::kMaxEpisodes));
+    v.value("stop_on_success", c.stop_on_success);
+    v.value("bootstrap_into_takeover", c.bootstrap_into_takeover);
+    v.value("restore_best", c.restore_best);
+    v.number("online_capacity", c.online_capacity, Range::closed(1, detail::kMaxCapacity));
+    v.number("demo_capacity", c.demo_capacity, Range::closed(1, detail::kMaxCapacity));
+    v.number("log_interval", c.log_interval, Range::closed(0, detail::kMaxSteps));
+    v.value("checkpoint_dir", c.checkpoint_dir);
+    v.number("checkpoint_interval", c.checkpoint_interval, Range::closed(1, detail::kMaxSteps));
   }
+  void validate(const std::string& where = "TrainerConfig") const { detail::check_config(*this, where); }
 };
 
 struct EvalPoint {

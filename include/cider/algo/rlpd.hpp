@@ -12,6 +12,7 @@
 #include "cider/data/augment.hpp"
 #include "cider/data/checkpoint.hpp"
 #include "cider/data/replay_buffer.hpp"
+#include "cider/detail/config_fields.hpp"
 #include "cider/optim/adam.hpp"
 #include "cider/optim/polyak.hpp"
 
@@ -34,16 +35,24 @@ struct RlpdConfig {
   int augment_pad = 4;  // random-crop padding for camera images (0 = off)
   GradientRouter routing = GradientRouter::preset("default");
 
-  void validate() const {
-    auto require = [](bool ok, const char* what) {
-      if (!ok) throw std::invalid_argument(std::string("RlpdConfig: ") + what);
-    };
-    require(gamma >= 0 && gamma <= 1, "gamma must be in [0, 1]");
-    require(tau >= 0 && tau <= 1, "tau must be in [0, 1]");
-    require(batch_size >= 2, "batch_size must be at least 2");
-    require(critic_actor_ratio >= 1, "critic_actor_ratio must be at least 1");
-    require(augment_pad >= 0, "augment_pad must be non-negative");
+  template <class Self, class Visit>
+  static void fields(Self& c, Visit& v) {
+    using detail::Range;
+    v.section("model", c.model);
+    v.number("gamma", c.gamma, Range::closed(0, 1));
+    v.number("tau", c.tau, Range::closed(0, 1));
+    v.number("lr", c.adam.lr, AdamConfig::kLr);
+    v.number("adam_beta1", c.adam.beta1, AdamConfig::kBeta);
+    v.number("adam_beta2", c.adam.beta2, AdamConfig::kBeta);
+    v.number("adam_eps", c.adam.eps, AdamConfig::kEps);
+    v.number("batch_size", c.batch_size, Range::closed(2, detail::kMaxBatch));
+    v.number("critic_actor_ratio", c.critic_actor_ratio, Range::closed(1, 1000));
+    v.number("target_entropy", c.target_entropy, Range::closed(-1e6, 1e6));
+    v.value("entropy_backup", c.entropy_backup);
+    v.number("augment_pad", c.augment_pad, Range::closed(0, 1024));
+    v.value("routing", c.routing);
   }
+  void validate(const std::string& where = "RlpdConfig") const { detail::check_config(*this, where); }
 };
 
 struct RlpdStats {

@@ -12,6 +12,7 @@
 
 #include "cider/data/checkpoint.hpp"
 #include "cider/data/replay_buffer.hpp"
+#include "cider/detail/config_fields.hpp"
 
 #include <filesystem>
 #include <random>
@@ -25,6 +26,13 @@ inline constexpr int kArchiveSchemaVersion = 1;
 struct ArchiveConfig {
   Eigen::Index capacity = 10000;    // transitions; 0 = unbounded
   std::size_t capacity_bytes = 0;   // 0 = unbounded
+
+  template <class Self, class Visit>
+  static void fields(Self& c, Visit& v) {
+    v.number("capacity", c.capacity, detail::Range::closed(0, detail::kMaxCapacity));
+    v.number("capacity_bytes", c.capacity_bytes, detail::Range::closed(0, 1e15));
+  }
+  void validate(const std::string& where = "ArchiveConfig") const { detail::check_config(*this, where); }
 };
 
 struct Archive {

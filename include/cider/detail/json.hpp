@@ -25,6 +25,8 @@ inline json parse_json(std::string_view text, const std::string& source) {
     return json::parse(text.begin(), text.end());
   } catch (const json::parse_error& e) {
     throw std::runtime_error(source + ": invalid JSON at byte " + std::to_string(e.byte) + ": " + e.what());
+  } catch (const json::exception& e) {  // e.g. a number that overflows a double
+    throw std::runtime_error(source + ": invalid JSON: " + e.what());
   }
 }
 
@@ -47,10 +49,18 @@ inline const json& json_member(const json& obj, const std::string& key, const st
   return *it;
 }
 
-// Member `key` of `obj` converted to V, checking its JSON type and, for integers, the range of V.
+namespace detail {
+template <class>
+inline constexpr bool kIsVector = false;
+template <class E, class A>
+inline constexpr bool kIsVector<std::vector<E, A>> = true;
+}  // namespace detail
+
+// `v` converted to V, checking its JSON type and, for integers, the range of V (a number with a
+// fraction is not an integer); vectors are converted element by element. `what` names the value
+// in errors ("run.json: config.rlpd.gamma").
 template <class V>
-V json_get(const json& obj, const std::string& key, const std::string& where) {
-  const json& v = json_member(obj, key, where);
+V json_as(const json& v, const std::string& what) {
   const char* expected = "a value of another type";
   bool ok = false;
   if constexpr (std::is_same_v<V, bool>) {
@@ -60,27 +70,46 @@ V json_get(const json& obj, const std::string& key, const std::string& where) {
     expected = std::is_signed_v<V> ? "an integer in range" : "a non-negative integer in range";
     if (v.is_number_unsigned())
       ok = v.get<std::uint64_t>() <= static_cast<std::uint64_t>(std::numeric_limits<V>::max());
-    else if (v.is_number_integer())
-      ok = std::is_signed_v<V> && v.get<std::int64_t>() >= static_cast<std::int64_t>(std::numeric_limits<V>::min());
+    else if (v.is_number_integer()) {
+      const std::int64_t i = v.get<std::int64_t>();
+      ok = std::is_signed_v<V> ? i >= static_cast<std::int64_t>(std::numeric_limits<V>::min()) &&
+                                     i <= static_cast<std::int64_t>(std::numeric_limits<V>::max())
+                               : i >= 0 && static_cast<std::uint64_t>(i) <= static_cast<std::uint64_t>(std::numeric_limits<V>::max());
+    }
   } else if constexpr (std::is_floating_point_v<V>) {
     expected = "a number";
     ok = v.is_number();
   } else if constexpr (std::is_same_v<V, std::string>) {
     expected = "a string";
     ok = v.is_string();
+  } else if constexpr (detail::kIsVector<V>) {
+    if (v.is_array()) {
+      V out;
+      out.reserve(v.size());
+      for (std::size_t i = 0; i < v.size(); ++i)
+        out.push_back(json_as<typename V::value_type>(v[i], what + "[" + std::to_string(i) + "]"));
+      return out;
+    }
+    expected = "an array";
   } else {
     try {
       return v.get<V>();
     } catch (const json::exception& e) {
-      throw std::runtime_error(where + ": field '" + key + "': " + e.what());
+      throw std::runtime_error(what + ": " + e.what());
     }
   }
   if (!ok) {
     std::string found = v.dump();
     if (found.size() > 80) found = found.substr(0, 77) + "...";
-    throw std::runtime_error(where + ": field '" + key + "': expected " + expected + ", found " + found);
+    throw std::runtime_error(what + ": expected " + expected + ", found " + found);
   }
   return v.get<V>();
+}
+
+// Member `key` of `obj` converted to V (see json_as); errors name `where` and the key.
+template <class V>
+V json_get(const json& obj, const std::string& key, const std::string& where) {
+  return json_as<V>(json_member(obj, key, where), where + ": field '" + key + "'");
 }
 
 }  // namespace cider

@@ -2,6 +2,7 @@
 // Multi-layer perceptron: for each hidden width, Linear -> optional LayerNorm -> activation; then
 // an optional output Linear (out = 0 leaves the last hidden layer as the output).
 
+#include "cider/detail/config_fields.hpp"
 #include "cider/nn/layer_norm.hpp"
 #include "cider/nn/linear.hpp"
 
@@ -18,6 +19,9 @@ inline Activation activation_from_string(const std::string& s) {
   if (s == "identity" || s == "none") return Activation::Identity;
   throw std::invalid_argument("activation '" + s + "' is not one of tanh, relu, identity");
 }
+inline std::string to_string(Activation a) {
+  return a == Activation::Tanh ? "tanh" : a == Activation::Relu ? "relu" : "identity";
+}
 
 template <class T>
 Var<T> activate(Var<T> x, Activation a) {
@@ -33,7 +37,14 @@ struct MlpConfig {
   std::vector<int> hidden{256, 256};
   bool layer_norm = true;
   Activation activation = Activation::Tanh;
-  int out = 0;
+  int out = 0;  // set by the network that owns the MLP, not a config field
+
+  template <class Self, class Visit>
+  static void fields(Self& c, Visit& v) {
+    v.number("hidden", c.hidden, detail::Range::closed(1, detail::kMaxWidth));
+    v.value("layer_norm", c.layer_norm);
+    v.value("activation", c.activation);
+  }
 };
 
 template <class T>

@@ -3,6 +3,7 @@
 // the groups in its mask, keeps (m, v) per group, and zeroes those groups' gradients after a step
 // so that the next stream starts from zero.
 
+#include "cider/detail/config_fields.hpp"
 #include "cider/nn/params.hpp"
 
 #include <cmath>
@@ -16,6 +17,20 @@ struct AdamConfig {
   double beta1 = 0.9;
   double beta2 = 0.999;
   double eps = 1e-8;
+
+  // The ranges, also used by the configs that embed an AdamConfig under their own field names.
+  static constexpr detail::Range kLr = detail::Range::left_open(0, 1);
+  static constexpr detail::Range kBeta = detail::Range::right_open(0, 1);
+  static constexpr detail::Range kEps = detail::Range::left_open(0, 1);
+
+  template <class Self, class Visit>
+  static void fields(Self& c, Visit& v) {
+    v.number("lr", c.lr, kLr);
+    v.number("beta1", c.beta1, kBeta);
+    v.number("beta2", c.beta2, kBeta);
+    v.number("eps", c.eps, kEps);
+  }
+  void validate(const std::string& where = "AdamConfig") const { detail::check_config(*this, where); }
 };
 
 template <class T>
@@ -28,9 +43,7 @@ class Adam {
   };
 
   Adam(const ParamStore<T>& store, GroupMask groups, AdamConfig config = {}) : config_(config), mask_(groups) {
-    if (!(config.lr > 0) || !(config.beta1 >= 0 && config.beta1 < 1) || !(config.beta2 >= 0 && config.beta2 < 1) ||
-        !(config.eps > 0))
-      throw std::invalid_argument("Adam: need lr > 0, beta1 and beta2 in [0, 1), eps > 0");
+    config.validate("Adam");
     for (int g = 0; g < store.num_groups(); ++g)
       if (groups.allows(g)) {
         const auto n = store.values(g).size();

@@ -2,6 +2,7 @@
 // errors name the field's JSON path and the file.
 #include <doctest/doctest.h>
 
+#include "../examples/continual/baseline_options.hpp"  // the driver's "ewc" and "offline" sections
 #include "cider/algo/continual_config_json.hpp"
 #include "test_util.hpp"
 
@@ -150,4 +151,25 @@ TEST_CASE("config ranges: a number that overflows a double keeps the file name")
   const std::string e = any_error([] { parse_json(R"({"rlpd": {"gamma": 1e400}})", "run.json"); });
   CHECK(contains(e, "run.json"));
   CHECK(contains(e, "1e400"));
+}
+
+TEST_CASE("config ranges: the baselines' sections of the driver's config") {
+  const auto error = [](json j) {
+    return any_error([&] { take_baseline_options(j, BaselineOptions{}, "run.json"); });
+  };
+  CHECK(contains(error(json{{"ewc", {{"lambda", -1.0}}}}), "run.json: config.ewc.lambda"));
+  CHECK(contains(error(json{{"ewc", {{"fisher_batch", 0}}}}), "config.ewc.fisher_batch"));
+  CHECK(contains(error(json{{"offline", {{"td3bc", {{"policy_delay", 0}}}}}}), "config.offline.td3bc.policy_delay"));
+  CHECK(contains(error(json{{"offline", {{"td3bc", {{"alpha", nullptr}}}}}}), "config.offline.td3bc.alpha"));
+  CHECK(contains(error(json{{"offline", {{"rl_steps", 1e300}}}}), "config.offline.rl_steps"));
+  json j{{"ewc", {{"lambda", 5.0}}}, {"offline", {{"td3bc", {{"alpha", 2.5}}}}}, {"distill", false}};
+  const BaselineOptions o = take_baseline_options(j, BaselineOptions{}, "run.json");
+  CHECK(o.ewc.lambda == 5.0);
+  CHECK(o.offline.td3bc.alpha == 2.5);
+  CHECK(o.offline.rl_steps == 256000);
+  CHECK(j == json{{"distill", false}});
+  CHECK(ewc_json(o) == json{{"lambda", 5.0}, {"fisher_minibatches", 1000}, {"fisher_batch", 256}});
+  Td3BcConfig td3;
+  td3.noise_clip = std::numeric_limits<double>::quiet_NaN();
+  CHECK(contains(error_of<std::invalid_argument>([&] { td3.validate(); }), "noise_clip"));
 }

@@ -8,79 +8,77 @@
 #include "cider/losses/ewc.hpp"
 #include "cider/losses/td3bc.hpp"
 
-struct BaselineOptions {
-  double ewc_lambda = 1.0;
-  cider::FisherConfig fisher;      // 1000 minibatches of 256 states
-  long long bc_steps = 10000;      // gradient steps per task
-  long long rl_steps = 256000;     // TD3+BC and offline SAC: critic updates per task
+// The "ewc" section.
+struct EwcOptions {
+  double lambda = 1.0;
+  cider::FisherConfig fisher;  // 1000 minibatches of 256 states
+
+  template <class Self, class Visit>
+  static void fields(Self& c, Visit& v) {
+    v.number("lambda", c.lambda, cider::detail::Range::closed(0, 1e12));
+    v.number("fisher_minibatches", c.fisher.minibatches, cider::FisherConfig::kMinibatches);
+    v.number("fisher_batch", c.fisher.batch, cider::FisherConfig::kBatch);
+  }
+};
+
+// The "offline" section.
+struct OfflineOptions {
+  long long bc_steps = 10000;          // gradient steps per task
+  long long rl_steps = 256000;         // TD3+BC and offline SAC: critic updates per task
   long long discorl_steps = 125000;
   long long loss_log_interval = 1000;  // gradient steps per loss-curve point and progress line
   cider::Td3BcConfig td3bc;
   bool discorl_warm_start = false;
 
-  void validate() const {
-    fisher.validate();
-    td3bc.validate();
-    if (!(ewc_lambda >= 0)) throw std::invalid_argument("ewc.lambda must be non-negative");
-    if (bc_steps <= 0 || rl_steps <= 0 || discorl_steps <= 0 || loss_log_interval < 0)
-      throw std::invalid_argument("offline: the step counts must be positive and loss_log_interval non-negative");
+  template <class Self, class Visit>
+  static void fields(Self& c, Visit& v) {
+    using cider::detail::Range;
+    v.number("bc_steps", c.bc_steps, Range::closed(1, cider::detail::kMaxSteps));
+    v.number("rl_steps", c.rl_steps, Range::closed(1, cider::detail::kMaxSteps));
+    v.number("discorl_steps", c.discorl_steps, Range::closed(1, cider::detail::kMaxSteps));
+    v.number("loss_log_interval", c.loss_log_interval, Range::closed(0, cider::detail::kMaxSteps));
+    v.section("td3bc", c.td3bc);
+    v.value("discorl_warm_start", c.discorl_warm_start);
   }
+};
+
+struct BaselineOptions {
+  EwcOptions ewc;
+  OfflineOptions offline;
+
+  template <class Self, class Visit>
+  static void fields(Self& c, Visit& v) {
+    v.section("ewc", c.ewc);
+    v.section("offline", c.offline);
+  }
+  void validate(const std::string& where = "BaselineOptions") const { cider::detail::check_config(*this, where); }
 };
 
 // --preset quick: offline budgets that suit 64-wide networks on PointReach, Fisher batches of 128.
 inline BaselineOptions quick_baseline_options() {
   BaselineOptions o;
-  o.fisher.batch = 128;
-  o.bc_steps = 2000;
-  o.rl_steps = 2000;
-  o.discorl_steps = 3000;
+  o.ewc.fisher.batch = 128;
+  o.offline.bc_steps = 2000;
+  o.offline.rl_steps = 2000;
+  o.offline.discorl_steps = 3000;
   return o;
 }
 
-inline cider::json ewc_json(const BaselineOptions& o) {
-  return {{"lambda", o.ewc_lambda}, {"fisher_minibatches", o.fisher.minibatches}, {"fisher_batch", o.fisher.batch}};
-}
-
-inline cider::json offline_json(const BaselineOptions& o) {
-  return {{"bc_steps", o.bc_steps},
-          {"rl_steps", o.rl_steps},
-          {"discorl_steps", o.discorl_steps},
-          {"loss_log_interval", o.loss_log_interval},
-          {"td3bc", {{"alpha", o.td3bc.alpha}, {"policy_noise", o.td3bc.policy_noise}, {"noise_clip", o.td3bc.noise_clip},
-                     {"policy_delay", o.td3bc.policy_delay}}},
-          {"discorl_warm_start", o.discorl_warm_start}};
-}
+inline cider::json ewc_json(const BaselineOptions& o) { return cider::detail::write_config(o.ewc); }
+inline cider::json offline_json(const BaselineOptions& o) { return cider::detail::write_config(o.offline); }
 
 // Overrides the fields present in the "ewc" and "offline" members of `config` (either may be
-// absent) and removes those members, leaving the ContinualConfig fields.
-inline BaselineOptions take_baseline_options(cider::json& config, BaselineOptions o, const std::string& where) {
-  using cider::detail::ConfigReader;
-  if (config.contains("ewc")) {
-    ConfigReader(config["ewc"], where + ".ewc")
-        .read("lambda", o.ewc_lambda)
-        .read("fisher_minibatches", o.fisher.minibatches)
-        .read("fisher_batch", o.fisher.batch)
-        .finish();
-    config.erase("ewc");
-  }
-  if (config.contains("offline")) {
-    ConfigReader(config["offline"], where + ".offline")
-        .read("bc_steps", o.bc_steps)
-        .read("rl_steps", o.rl_steps)
-        .read("discorl_steps", o.discorl_steps)
-        .read("loss_log_interval", o.loss_log_interval)
-        .nested("td3bc", [&](const cider::json& v, const std::string& w) {
-          ConfigReader(v, w)
-              .read("alpha", o.td3bc.alpha)
-              .read("policy_noise", o.td3bc.policy_noise)
-              .read("noise_clip", o.td3bc.noise_clip)
-              .read("policy_delay", o.td3bc.policy_delay)
-              .finish();
-        })
-        .read("discorl_warm_start", o.discorl_warm_start)
-        .finish();
-    config.erase("offline");
-  }
-  o.validate();
+// absent) and removes those members, leaving the ContinualConfig fields. `source` (the file
+// name) prefixes errors, as in continual_config_from_json.
+inline BaselineOptions take_baseline_options(cider::json& config, BaselineOptions o, const std::string& source) {
+  const std::string path = source.empty() ? "config" : source + ": config";
+  cider::json sections = cider::json::object();
+  for (const char* key : {"ewc", "offline"})
+    if (config.contains(key)) {
+      sections[key] = config[key];
+      config.erase(key);
+    }
+  cider::detail::read_config(sections, path, o);
+  o.validate(path);
   return o;
 }

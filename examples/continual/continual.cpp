@@ -97,8 +97,8 @@ RunReport run_online(const std::string& method, const Suite& suite, const Contin
   InteractiveDistillation<float> runner(suite.tasks(), cfg, seed, out, &std::cerr);
   if (method == "ewc") {
     EwcConfig ec;
-    ec.fisher = o.fisher;
-    runner.set_hooks(ewc_stage_hooks(std::make_shared<EwcPenalty<float>>(o.ewc_lambda), ec, seed));
+    ec.fisher = o.ewc.fisher;
+    runner.set_hooks(ewc_stage_hooks(std::make_shared<EwcPenalty<float>>(o.ewc.lambda), ec, seed));
   } else if (method == "experts") {
     runner.set_hooks(expert_snapshot_hooks(std::make_shared<std::vector<PolicySnapshot<float>>>()));
   }

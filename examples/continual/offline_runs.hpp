@@ -16,7 +16,7 @@ inline bool is_offline_method(const std::string& method) {
 
 // The gradient-step budget per stage of an offline method (what --steps sets).
 inline long long& offline_steps(const std::string& method, BaselineOptions& o) {
-  return method == "bc" ? o.bc_steps : method == "discorl" ? o.discorl_steps : o.rl_steps;
+  return method == "bc" ? o.offline.bc_steps : method == "discorl" ? o.offline.discorl_steps : o.offline.rl_steps;
 }
 
 // Refuses a --data directory that is not a finished experts run on this run's task sequence
@@ -63,11 +63,11 @@ std::vector<cider::OfflineStageResult> run_offline(const std::string& method, co
   OfflineRunConfig run;
   run.eval_sets = cfg.eval_sets;
   run.eval_episodes = cfg.eval_episodes;
-  run.loss_log_interval = o.loss_log_interval;
+  run.loss_log_interval = o.offline.loss_log_interval;
   if (method == "bc") {
     SequentialBcConfig c;
     c.model = cfg.rlpd.model;
-    c.steps = o.bc_steps;
+    c.steps = o.offline.bc_steps;
     c.batch = cfg.rlpd.batch_size;
     c.adam = cfg.rlpd.adam;
     c.run = run;
@@ -78,8 +78,8 @@ std::vector<cider::OfflineStageResult> run_offline(const std::string& method, co
     SequentialOfflineRlConfig c;
     c.algorithm = method == "td3bc" ? OfflineRl::Td3Bc : OfflineRl::Sac;
     c.rlpd = cfg.rlpd;
-    c.td3bc = o.td3bc;
-    c.steps = o.rl_steps;
+    c.td3bc = o.offline.td3bc;
+    c.steps = o.offline.rl_steps;
     c.run = run;
     SequentialOfflineRL<T> rl(tasks, data.datasets, c, seed, log);
     return rl.run();
@@ -87,12 +87,12 @@ std::vector<cider::OfflineStageResult> run_offline(const std::string& method, co
   if (method == "discorl") {
     DisCoRlConfig c;
     c.model = cfg.rlpd.model;
-    c.steps = o.discorl_steps;
+    c.steps = o.offline.discorl_steps;
     c.batch = cfg.distill_batch;
     c.adam = cfg.distill_adam;
     c.loss = cfg.loss;
     c.sampling = cfg.sampling;
-    c.warm_start = o.discorl_warm_start;
+    c.warm_start = o.offline.discorl_warm_start;
     c.run = run;
     DisCoRL<T> disco(tasks, data.datasets, data.experts, c, seed, log);
     return disco.run();

@@ -18,6 +18,7 @@
 #include "cider/data/checkpoint.hpp"
 #include "cider/data/replay_buffer.hpp"
 #include "cider/data/task_sampler.hpp"
+#include "cider/detail/config_fields.hpp"
 #include "cider/nn/encoder.hpp"
 #include "cider/nn/gaussian_policy.hpp"
 #include "cider/routing/gradient_router.hpp"
@@ -32,9 +33,16 @@ struct FisherConfig {
   int minibatches = 1000;
   int batch = 256;
 
-  void validate() const {
-    if (minibatches <= 0 || batch <= 0) throw std::invalid_argument("FisherConfig: minibatches and batch must be positive");
+  // The ranges, also used where the fields appear under other names ("fisher_batch").
+  static constexpr detail::Range kMinibatches = detail::Range::closed(1, 1e7);
+  static constexpr detail::Range kBatch = detail::Range::closed(1, detail::kMaxBatch);
+
+  template <class Self, class Visit>
+  static void fields(Self& c, Visit& v) {
+    v.number("minibatches", c.minibatches, kMinibatches);
+    v.number("batch", c.batch, kBatch);
   }
+  void validate(const std::string& where = "FisherConfig") const { detail::check_config(*this, where); }
 };
 
 template <class T>

@@ -33,12 +33,15 @@ struct Td3BcConfig {
   double noise_clip = 0.5;
   int policy_delay = 2;
 
-  void validate() const {
-    if (!(alpha >= 0)) throw std::invalid_argument("Td3BcConfig: alpha must be non-negative");
-    if (!(policy_noise >= 0) || !(noise_clip >= 0))
-      throw std::invalid_argument("Td3BcConfig: policy_noise and noise_clip must be non-negative");
-    if (policy_delay < 1) throw std::invalid_argument("Td3BcConfig: policy_delay must be at least 1");
+  template <class Self, class Visit>
+  static void fields(Self& c, Visit& v) {
+    using detail::Range;
+    v.number("alpha", c.alpha, Range::closed(0, 1e6));
+    v.number("policy_noise", c.policy_noise, Range::closed(0, 10));
+    v.number("noise_clip", c.noise_clip, Range::closed(0, 10));
+    v.number("policy_delay", c.policy_delay, Range::closed(1, 1000));
   }
+  void validate(const std::string& where = "Td3BcConfig") const { detail::check_config(*this, where); }
 };
 
 struct Td3BcStats {

@@ -134,7 +134,13 @@ inline TrainerState trainer_state_from_json(const json& j, const std::string& wh
   s.next_eval = json_get<long long>(j, "next_eval", where);
   s.next_checkpoint = json_get<long long>(j, "next_checkpoint", where);
   s.streak = json_get<int>(j, "streak", where);
-  for (const auto& p : json_member(j, "curve", where)) s.curve.push_back({p.at(0).get<long long>(), p.at(1).get<double>()});
+  const json& curve = json_member(j, "curve", where);
+  if (!curve.is_array()) throw std::runtime_error(where + ": field 'curve': expected an array, found " + curve.type_name());
+  for (std::size_t i = 0; i < curve.size(); ++i) {
+    const std::string at = where + ": field 'curve'[" + std::to_string(i) + "]";
+    if (!curve[i].is_array() || curve[i].size() != 2) throw std::runtime_error(at + ": expected [env_steps, success]");
+    s.curve.push_back({json_as<long long>(curve[i][0], at), json_as<double>(curve[i][1], at)});
+  }
   for (int v : json_get<std::vector<int>>(j, "recent_success", where)) s.recent_success.push_back(v);
   s.wall_seconds = json_get<double>(j, "wall_seconds", where);
   return s;

@@ -339,6 +339,16 @@ class CheckpointReader {
   [[noreturn]] void fail(const std::string& what) const {
     throw CheckpointError("checkpoint '" + dir_.string() + "': " + what);
   }
+  // Runs `check`, a live object's own check of restored values, and reports the
+  // std::invalid_argument it throws as a failure of this checkpoint, naming `owner`.
+  template <class Check>
+  void check_restored(const std::string& owner, Check&& check) const {
+    try {
+      check();
+    } catch (const std::invalid_argument& e) {
+      fail(owner + ": " + e.what());
+    }
+  }
 
  private:
   static std::vector<std::string> sorted(std::vector<std::string> v) {
@@ -502,6 +512,12 @@ class CheckpointRestore {
         reader_.fail(owner + ": " + key + ": the model has " + json(mine).dump() + ", the checkpoint has " + json(theirs).dump());
     const std::int64_t steps = reader_.scalar<std::int64_t>(prefix + "/steps", owner);
     const double lr = reader_.scalar<double>(prefix + "/lr", owner);
+    reader_.check_restored(owner, [&] {
+      AdamConfig restored = c;
+      restored.lr = lr;
+      restored.validate("Adam");
+      Adam<T>::check_steps(steps);
+    });
     std::set<std::string> expected;
     for (const char* key : {"steps", "lr", "beta1", "beta2", "eps"}) expected.insert(prefix + "/" + key);
     std::vector<std::pair<VectorX<T>, VectorX<T>>> staged;
@@ -511,6 +527,7 @@ class CheckpointRestore {
       staged.emplace_back(VectorX<T>(s.m.size()), VectorX<T>(s.v.size()));
       reader_.copy_to(group + "/m", shape, staged.back().first.data(), owner);
       reader_.copy_to(group + "/v", shape, staged.back().second.data(), owner);
+      reader_.check_restored(owner, [&] { Adam<T>::check_moments(staged.back().first, staged.back().second, group); });
       expected.insert(group + "/m");
       expected.insert(group + "/v");
     }

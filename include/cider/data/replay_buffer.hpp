@@ -71,7 +71,7 @@ class ReplayBuffer {
     if (action.size() != action_dim_)
       throw std::invalid_argument("ReplayBuffer: action has " + std::to_string(action.size()) + " entries, expected " +
                                   std::to_string(action_dim_));
-    if (!action.allFinite() || !std::isfinite(reward)) throw std::invalid_argument("ReplayBuffer: action or reward is NaN or Inf");
+    check_values(obs.state, next.state, action, reward, "ReplayBuffer");
     const Eigen::Index i = next_;
     state_.col(i) = obs.state;
     next_state_.col(i) = next.state;
@@ -176,12 +176,15 @@ class ReplayBuffer {
       throw std::runtime_error(owner + ": a full ring saved with capacity " + std::to_string(saved_capacity) +
                                " cannot be restored into capacity " + std::to_string(capacity()));
     if (added == size && size < capacity()) cursor = size;
-    if (size < 0 || size > capacity() || cursor < 0 || cursor >= capacity())
-      throw std::runtime_error(owner + ": size " + std::to_string(size) + " or cursor " + std::to_string(cursor) +
-                               " does not fit capacity " + std::to_string(capacity()));
+    r.check_restored(owner, [&] { check_counters(cursor, size, added); });
     auto staged = std::make_shared<ReplayBuffer>(*this);
     for_each_field(*staged, [&](const std::string& name, auto& field, std::size_t rows) {
       r.copy_to(p + name, {std::size_t(size), rows}, field.data(), owner);
+    });
+    r.check_restored(owner, [&] {
+      for (Eigen::Index i = 0; i < size; ++i)
+        check_values(staged->state_.col(i), staged->next_state_.col(i), staged->action_.col(i), staged->reward_(i),
+                     "transition " + std::to_string(i));
     });
     restore.on_commit([this, staged, size, cursor, added] {
       *this = std::move(*staged);
@@ -193,8 +196,7 @@ class ReplayBuffer {
 
   Eigen::Index cursor() const { return next_; }
   void set_cursor(Eigen::Index next, Eigen::Index size, long long added) {
-    if (next < 0 || next >= capacity() || size < 0 || size > capacity())
-      throw std::invalid_argument("ReplayBuffer: cursor or size out of range");
+    check_counters(next, size, added);
     next_ = next;
     size_ = size;
     added_ = added;
@@ -217,11 +219,32 @@ class ReplayBuffer {
     f("intervened", self.intervened_, 1);
   }
 
+  // The values of every stored transition are finite: add() and a restore both check them here.
+  // `where` names the transition in errors.
+  template <class State, class Action>
+  static void check_values(const State& state, const State& next_state, const Action& action, double reward,
+                           const std::string& where) {
+    const auto fail = [&](const std::string& what) { throw std::invalid_argument(where + ": " + what + " contains NaN or Inf"); };
+    if (!state.allFinite()) fail("observation state");
+    if (!next_state.allFinite()) fail("next observation state");
+    if (!action.allFinite()) fail("action");
+    if (!std::isfinite(reward)) fail("reward (" + std::to_string(reward) + ")");
+  }
+  // The ring's counters: set_cursor() and a restore both check them here.
+  void check_counters(long long cursor, long long size, long long added) const {
+    if (size < 0 || size > capacity() || cursor < 0 || cursor >= capacity())
+      throw std::invalid_argument("size " + std::to_string(size) + " or cursor " + std::to_string(cursor) +
+                                  " does not fit capacity " + std::to_string(capacity()));
+    if (added < size) throw std::invalid_argument("added " + std::to_string(added) + " is below size " + std::to_string(size));
+    if (added > size && size != capacity())
+      throw std::invalid_argument("added " + std::to_string(added) + " exceeds size " + std::to_string(size) +
+                                  " of a ring that is not full (capacity " + std::to_string(capacity()) + ")");
+  }
+
   void check(const Observation& o, const char* what) const {
     if (o.state.size() != spec_.state_dim)
       throw std::invalid_argument(std::string("ReplayBuffer: ") + what + " has " + std::to_string(o.state.size()) +
                                   " state entries, expected " + std::to_string(spec_.state_dim));
-    if (!o.state.allFinite()) throw std::invalid_argument(std::string("ReplayBuffer: ") + what + " contains NaN or Inf");
     if (o.images.size() != spec_.cameras.size())
       throw std::invalid_argument(std::string("ReplayBuffer: ") + what + " has " + std::to_string(o.images.size()) +
                                   " images, expected " + std::to_string(spec_.cameras.size()));

@@ -8,6 +8,7 @@
 
 #include <cmath>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
 namespace cider {
@@ -71,9 +72,29 @@ class Adam {
 
   GroupMask mask() const { return mask_; }
   const AdamConfig& config() const { return config_; }
-  void set_lr(double lr) { config_.lr = lr; }
+  void set_lr(double lr) {
+    AdamConfig changed = config_;
+    changed.lr = lr;
+    changed.validate("Adam");
+    config_ = changed;
+  }
   long long steps() const { return steps_; }
-  void set_steps(long long s) { steps_ = s; }
+  void set_steps(long long s) {
+    check_steps(s);
+    steps_ = s;
+  }
+
+  // The invariants of the state, which step() keeps and a restore checks: a non-negative step
+  // count, finite first moments, finite non-negative second moments. `where` names the group.
+  static void check_steps(long long steps) {
+    if (steps < 0) throw std::invalid_argument("Adam: steps: expected a value >= 0, found " + std::to_string(steps));
+  }
+  static void check_moments(const VectorX<T>& m, const VectorX<T>& v, const std::string& where) {
+    if (!m.allFinite()) throw std::invalid_argument(where + ": the first moment m contains NaN or Inf");
+    if (!v.allFinite() || (v.array() < T(0)).any())
+      throw std::invalid_argument(where + ": the second moment v must be finite and non-negative, found min " +
+                                  std::to_string(double(v.minCoeff())));
+  }
   std::vector<GroupState>& state() { return state_; }
   const std::vector<GroupState>& state() const { return state_; }
 

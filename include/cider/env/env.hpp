@@ -4,6 +4,7 @@
 
 #include <Eigen/Core>
 
+#include <cmath>
 #include <cstdint>
 #include <map>
 #include <optional>
@@ -81,18 +82,19 @@ class Env {
     return last_;
   }
 
+  // Checks the proposal and the operator's replacement alike, then the simulator's result.
   StepResult step(const Vector& proposed) {
-    if (proposed.size() != action_dim())
-      throw std::invalid_argument(name() + ": action has " + std::to_string(proposed.size()) +
-                                  " entries, expected " + std::to_string(action_dim()));
-    if (!proposed.allFinite()) throw std::invalid_argument(name() + ": action contains NaN or Inf");
+    check_action(proposed, "action");
     std::optional<Vector> replacement;
     if (operator_) replacement = operator_->intervene(last_, proposed);
+    if (replacement) check_action(*replacement, "operator's action");
     const Vector action = (replacement ? *replacement : proposed).cwiseMax(-1.f).cwiseMin(1.f);
     StepResult result = do_step(action);
     result.action = action;
     result.intervened = replacement.has_value();
     check_observation(result.observation);
+    if (!std::isfinite(result.reward))
+      throw std::runtime_error(name() + ": reward is " + std::to_string(result.reward) + ", expected a finite number");
     last_ = result.observation;
     return result;
   }
@@ -107,6 +109,13 @@ class Env {
   virtual StepResult do_step(const Vector& action) = 0;
 
  private:
+  // An action has action_dim() finite entries; `what` names whose it is.
+  void check_action(const Vector& a, const char* what) const {
+    if (a.size() != action_dim())
+      throw std::invalid_argument(name() + ": " + what + " has " + std::to_string(a.size()) + " entries, expected " +
+                                  std::to_string(action_dim()));
+    if (!a.allFinite()) throw std::invalid_argument(name() + ": " + what + " contains NaN or Inf");
+  }
   void check_observation(const Observation& obs) const {
     const ObservationSpec spec = observation_spec();
     if (obs.state.size() != spec.state_dim)

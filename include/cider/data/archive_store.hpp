@@ -116,10 +116,18 @@ inline json observation_spec_to_json(const ObservationSpec& spec) {
 inline ObservationSpec observation_spec_from_json(const json& j, const std::string& where) {
   ObservationSpec spec;
   spec.state_dim = json_get<int>(j, "state_dim", where);
-  for (const json& c : json_member(j, "cameras", where))
-    spec.cameras.push_back(CameraSpec{json_get<std::string>(c, "name", where + ".cameras"), json_get<int>(c, "channels", where + ".cameras"),
-                                      json_get<int>(c, "height", where + ".cameras"), json_get<int>(c, "width", where + ".cameras")});
-  if (spec.state_dim < 0) throw std::runtime_error(where + ": state_dim is negative");
+  const json& cameras = json_member(j, "cameras", where);
+  if (!cameras.is_array()) throw std::runtime_error(where + ": field 'cameras': expected an array, found " + cameras.dump());
+  for (std::size_t i = 0; i < cameras.size(); ++i) {
+    const std::string at = where + ".cameras[" + std::to_string(i) + "]";
+    spec.cameras.push_back(CameraSpec{json_get<std::string>(cameras[i], "name", at), json_get<int>(cameras[i], "channels", at),
+                                      json_get<int>(cameras[i], "height", at), json_get<int>(cameras[i], "width", at)});
+  }
+  try {
+    check_observation_spec(spec, where);
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error(e.what());
+  }
   return spec;
 }
 
@@ -148,14 +156,18 @@ inline Archive load_archive(const std::filesystem::path& dir) {
   const ObservationSpec spec = observation_spec_from_json(json_member(m, "observation_spec", where), where + ".observation_spec");
   const int action_dim = json_get<int>(m, "action_dim", where);
   const long long count = json_get<long long>(m, "count", where);
-  if (count <= 0 || action_dim <= 0) throw std::runtime_error(where + ": count and action_dim must be positive");
+  if (count <= 0 || action_dim <= 0 || action_dim > kMaxActionDim)
+    throw std::runtime_error(where + ": count must be positive and action_dim in [1, " + std::to_string(kMaxActionDim) + "]");
+  // The files, not the manifest, bound the allocation: compare before allocating.
+  const Eigen::Index stored = ReplayBuffer(spec, action_dim, 1).saved_size(r, "");
+  if (stored != count)
+    throw std::runtime_error(where + ": field 'count': expected the " + std::to_string(stored) + " transitions the files hold, found " +
+                             std::to_string(count));
   Archive a{json_get<std::string>(m, "task", where), ReplayBuffer(spec, action_dim, Eigen::Index(count)),
             json_get<long long>(m, "source_transitions", where)};
   CheckpointRestore restore(r);
   a.transitions.stage_restore(r, restore, "");
   restore.commit();
-  if (a.transitions.size() != count)
-    throw std::runtime_error(where + ": count " + std::to_string(count) + " but " + std::to_string(a.transitions.size()) + " stored");
   return a;
 }
 

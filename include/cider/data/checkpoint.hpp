@@ -298,6 +298,11 @@ class CheckpointReader {
   // `owner` names the destination in errors (e.g. "the model").
   template <class T>
   void copy_to(const std::string& name, const Shape& expected, T* dst, const std::string& owner = "the caller") const {
+    check_tensor<T>(name, expected, owner).copy_to(dst);
+  }
+  // Tensor `name` after checking it has dtype_of<T>() and shape `expected`.
+  template <class T>
+  const NpyArray& check_tensor(const std::string& name, const Shape& expected, const std::string& owner = "the caller") const {
     const std::string wanted = shape_string(expected) + " " + dtype_name(dtype_of<T>());
     const auto it = tensors_.find(name);
     if (it == tensors_.end()) fail("missing tensor '" + name + "': " + owner + " expects " + wanted + ", the checkpoint has none");
@@ -305,7 +310,7 @@ class CheckpointReader {
     if (a.dtype() != dtype_of<T>() || a.shape() != expected)
       fail("tensor '" + name + "': " + owner + " expects " + wanted + ", the checkpoint has " + shape_string(a.shape()) + " " +
            dtype_name(a.dtype()));
-    a.copy_to(dst);
+    return a;
   }
 
   template <class T>

@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <memory>
 #include <random>
+#include <set>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -50,7 +51,10 @@ class ReplayBuffer {
   ReplayBuffer() = default;
   ReplayBuffer(ObservationSpec spec, int action_dim, Eigen::Index capacity) : spec_(std::move(spec)), action_dim_(action_dim) {
     if (capacity <= 0) throw std::invalid_argument("ReplayBuffer: capacity must be positive");
-    if (action_dim <= 0) throw std::invalid_argument("ReplayBuffer: action_dim must be positive");
+    if (action_dim <= 0 || action_dim > kMaxActionDim)
+      throw std::invalid_argument("ReplayBuffer: action_dim must be in [1, " + std::to_string(kMaxActionDim) + "], found " +
+                                  std::to_string(action_dim));
+    check_observation_spec(spec_, "ReplayBuffer: observation spec");
     state_.resize(spec_.state_dim, capacity);
     next_state_.resize(spec_.state_dim, capacity);
     for (const CameraSpec& c : spec_.cameras) {
@@ -167,7 +171,7 @@ class ReplayBuffer {
   void stage_restore(const Reader& r, Restore& restore, const std::string& prefix) {
     const std::string p = prefix.empty() ? "" : prefix + "/";
     const std::string owner = "replay buffer '" + prefix + "'";
-    const auto size = r.template scalar<std::int64_t>(p + "size", owner);
+    const auto size = saved_size(r, prefix);
     auto cursor = r.template scalar<std::int64_t>(p + "cursor", owner);
     const auto added = r.template scalar<std::int64_t>(p + "added", owner);
     const auto saved_capacity = r.template scalar<std::int64_t>(p + "capacity", owner);
@@ -192,6 +196,27 @@ class ReplayBuffer {
       size_ = size;
       added_ = added;
     });
+  }
+
+  // The number of transitions saved under `prefix`, after checking that the tensors there are
+  // exactly this buffer's fields, each with that many rows of this buffer's layout. Copies
+  // nothing: a loader calls it on a small buffer of the saved spec before allocating the real one.
+  template <class Reader>
+  Eigen::Index saved_size(const Reader& r, const std::string& prefix) const {
+    const std::string p = prefix.empty() ? "" : prefix + "/";
+    const std::string owner = "replay buffer '" + prefix + "'";
+    const auto size = r.template scalar<std::int64_t>(p + "size", owner);
+    if (size < 0) r.fail(owner + ": size " + std::to_string(size) + " is negative");
+    std::set<std::string> expected{p + "cursor", p + "size", p + "added", p + "capacity"};
+    for_each_field(*this, [&](const std::string& name, const auto& field, std::size_t rows) {
+      using Scalar = typename std::decay_t<decltype(field)>::Scalar;
+      r.template check_tensor<Scalar>(p + name, {std::size_t(size), rows}, owner);
+      expected.insert(p + name);
+    });
+    for (const std::string& name : prefix.empty() ? r.names() : r.names_under(prefix))
+      if (!expected.count(name))
+        r.fail(owner + ": extra tensor '" + name + "': the buffer's observation spec has no such field");
+    return Eigen::Index(size);
   }
 
   Eigen::Index cursor() const { return next_; }

@@ -60,8 +60,9 @@ class TeacherCache {
     std::vector<double> kl;
     for (std::size_t i = 0; i < archives.size(); ++i) {
       const Task& teacher = tasks_[i];
-      if (teacher.mean.cols() != archives[i].transitions.size())
-        throw std::invalid_argument("TeacherCache::drift: archive " + std::to_string(i) + " differs in size from the cache's");
+      if (teacher.mean.cols() != archives[i].transitions.size() || teacher.mean.rows() != policy.action_dim() ||
+          teacher.log_std.rows() != teacher.mean.rows() || teacher.log_std.cols() != teacher.mean.cols())
+        throw std::invalid_argument("TeacherCache::drift: archive " + std::to_string(i) + " or the policy differs in size from the cache's");
       double sum = 0;
       for_each_chunk(encoder, policy, store, archives[i].transitions, chunk, [&](Tape<T>& tape, const GaussianParams<T>& p, Eigen::Index start) {
         const Eigen::Index n = p.mean.cols(), d = p.mean.rows();
@@ -87,7 +88,8 @@ class TeacherCache {
   }
 
   // Loads a saved cache if it was built by the teacher `hash` over archives of these sizes;
-  // returns false (leaving this cache untouched) if it is missing or stale.
+  // returns false (leaving this cache untouched) if it is missing or stale. A cache whose
+  // tensors do not have the archives' shapes (action_dim x size) is corrupt: CheckpointError.
   bool load(const std::filesystem::path& dir, std::uint64_t hash, const std::vector<Archive>& archives) {
     if (!std::filesystem::exists(dir / "manifest.json")) return false;
     const CheckpointReader r(dir);
@@ -100,8 +102,14 @@ class TeacherCache {
     for (std::size_t i = 0; i < sizes.size(); ++i)
       if (sizes[i] != archives[i].transitions.size()) return false;
     std::vector<Task> loaded;
-    for (std::size_t i = 0; i < sizes.size(); ++i)
-      loaded.push_back({r.matrix<T>("task" + std::to_string(i) + "/mean"), r.matrix<T>("task" + std::to_string(i) + "/log_std")});
+    for (std::size_t i = 0; i < sizes.size(); ++i) {
+      const Eigen::Index rows = archives[i].transitions.action_dim(), cols = Eigen::Index(sizes[i]);
+      const std::string task = "task" + std::to_string(i), owner = "the teacher cache of archive " + std::to_string(i);
+      Task t{Matrix<T>(rows, cols), Matrix<T>(rows, cols)};
+      r.copy_to(task + "/mean", Shape{std::size_t(cols), std::size_t(rows)}, t.mean.data(), owner);
+      r.copy_to(task + "/log_std", Shape{std::size_t(cols), std::size_t(rows)}, t.log_std.data(), owner);
+      loaded.push_back(std::move(t));
+    }
     tasks_ = std::move(loaded);
     hash_ = hash;
     return true;

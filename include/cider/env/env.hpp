@@ -31,6 +31,31 @@ struct ObservationSpec {
   std::vector<CameraSpec> cameras;
 };
 
+inline constexpr long long kMaxStateDim = 1 << 20;
+inline constexpr int kMaxActionDim = 1 << 16;
+inline constexpr long long kMaxCameraChannels = 256;
+inline constexpr long long kMaxCameraSide = 8192;
+inline constexpr long long kMaxCameraPixels = 1 << 26;  // channels x height x width: pixels() cannot overflow
+
+// A spec within the limits above: every size positive (state_dim may be 0), so that buffers
+// can be sized from it. Throws std::invalid_argument naming `where` and the field.
+inline void check_observation_spec(const ObservationSpec& spec, const std::string& where) {
+  const auto require = [&](long long v, long long lo, long long hi, const std::string& field) {
+    if (v < lo || v > hi)
+      throw std::invalid_argument(where + "." + field + ": expected a value in [" + std::to_string(lo) + ", " + std::to_string(hi) +
+                                  "], found " + std::to_string(v));
+  };
+  require(spec.state_dim, 0, kMaxStateDim, "state_dim");
+  for (std::size_t i = 0; i < spec.cameras.size(); ++i) {
+    const CameraSpec& c = spec.cameras[i];
+    const std::string at = "cameras[" + std::to_string(i) + "]";
+    require(c.channels, 1, kMaxCameraChannels, at + ".channels");
+    require(c.height, 1, kMaxCameraSide, at + ".height");
+    require(c.width, 1, kMaxCameraSide, at + ".width");
+    require(static_cast<long long>(c.channels) * c.height * c.width, 1, kMaxCameraPixels, at + ": channels x height x width");
+  }
+}
+
 struct Observation {
   Vector state;
   std::vector<std::vector<std::uint8_t>> images;  // one per camera, CameraSpec layout

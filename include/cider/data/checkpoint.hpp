@@ -400,10 +400,11 @@ class CheckpointReader {
       const std::optional<DType> dtype = dtype_from_name(dtype_str);
       if (!dtype) fail(at + ": field 'dtype': expected float32, float64, uint8, int32, int64 or bool, found \"" + dtype_str + "\"");
 
-      std::vector<char> content = detail::read_binary_file(dir_ / file);
-      if (content.size() != bytes)
+      const detail::RegularFileReader reader(dir_ / file);
+      if (reader.size() != bytes)
         fail("file '" + file + "' (tensor '" + name + "'): size: expected " + std::to_string(bytes) + " bytes, found " +
-             std::to_string(content.size()) + (content.size() < bytes ? " (truncated)" : ""));
+             std::to_string(reader.size()) + (reader.size() < bytes ? " (truncated)" : ""));
+      std::vector<char> content = reader.read_all();
       const std::string found = detail::checksum_string(detail::Fnv1a64().update(content.data(), content.size()).value());
       if (found != checksum)
         fail("file '" + file + "' (tensor '" + name + "'): checksum: expected " + checksum + ", found " + found +

@@ -326,20 +326,30 @@ class NpyHeaderParser {
 
 }  // namespace detail
 
-// Parses and validates a whole .npy file image; `source` names it in error messages.
-inline NpyArray parse_npy(std::vector<char> file, std::string source) {
+namespace detail {
+
+struct NpyLayout {
+  DType dtype = DType::float32;
+  Shape shape;
+  std::size_t count = 0;   // elements
+  std::size_t offset = 0;  // of the data
+};
+
+// Validates the header at the start of p (`available` bytes: the whole file, or its start) and
+// that a file of `file_size` bytes holds exactly that header plus the data its shape needs.
+// Reads nothing beyond the header.
+inline NpyLayout parse_npy_layout(const char* p, std::size_t available, std::size_t file_size, const std::string& source) {
   const auto fail = [&](const std::string& what) { detail::npy_fail(source, what); };
-  const std::size_t size = file.size();
-  const char* p = file.data();
-  if (size < 6 || std::memcmp(p, "\x93NUMPY", 6) != 0)
-    fail("not an .npy file: expected magic \\x93NUMPY, found '" + detail::printable_prefix(p, std::min<std::size_t>(size, 6)) +
+  const std::size_t size = file_size;
+  if (available < 6 || std::memcmp(p, "\x93NUMPY", 6) != 0)
+    fail("not an .npy file: expected magic \\x93NUMPY, found '" + detail::printable_prefix(p, std::min<std::size_t>(available, 6)) +
          "'" + (size < 6 ? " (file has only " + std::to_string(size) + " bytes)" : ""));
-  if (size < 8) fail("truncated: the file ends inside the version field (" + std::to_string(size) + " bytes)");
+  if (available < 8) fail("truncated: the file ends inside the version field (" + std::to_string(size) + " bytes)");
   const int major = static_cast<unsigned char>(p[6]), minor = static_cast<unsigned char>(p[7]);
   if ((major != 1 && major != 2 && major != 3) || minor != 0)
     fail("unsupported format version: expected 1.0, 2.0 or 3.0, found " + std::to_string(major) + "." + std::to_string(minor));
   const std::size_t len_bytes = major == 1 ? 2 : 4;
-  if (size < 8 + len_bytes)
+  if (available < 8 + len_bytes)
     fail("truncated: the file ends inside the header length field (" + std::to_string(size) + " bytes)");
   std::size_t header_len = 0;
   for (std::size_t i = 0; i < len_bytes; ++i) header_len |= std::size_t(static_cast<unsigned char>(p[8 + i])) << (8 * i);
@@ -347,45 +357,68 @@ inline NpyArray parse_npy(std::vector<char> file, std::string source) {
   if (offset > size)
     fail("truncated: the header length field says the data starts at byte " + std::to_string(offset) + ", but the file has " +
          std::to_string(size) + " bytes");
+  if (offset > available)
+    fail("header of " + std::to_string(offset) + " bytes: longer than the " + std::to_string(available) + " bytes read for it");
 
   std::string descr;
   bool fortran_order = false;
-  Shape shape;
-  detail::NpyHeaderParser(std::string_view(p + 8 + len_bytes, header_len), source).parse(descr, fortran_order, shape);
+  NpyLayout layout;
+  detail::NpyHeaderParser(std::string_view(p + 8 + len_bytes, header_len), source).parse(descr, fortran_order, layout.shape);
 
   const std::optional<DType> dtype = dtype_from_descr(descr);
   if (!dtype)
     fail("dtype: expected one of '<f4', '<f8', '|u1', '<i4', '<i8', '|b1' (little-endian), found '" +
          detail::printable_prefix(descr.data(), descr.size()) + "'");
   if (fortran_order) fail("fortran_order: expected False (C order), found True; save np.ascontiguousarray(a) instead");
-  const std::optional<std::size_t> count = shape_count(shape);
+  const std::optional<std::size_t> count = shape_count(layout.shape);
   if (!count || *count > std::numeric_limits<std::size_t>::max() / dtype_size(*dtype))
-    fail("shape " + shape_string(shape) + " is too large");
+    fail("shape " + shape_string(layout.shape) + " is too large");
   const std::size_t nbytes = *count * dtype_size(*dtype);
   if (size - offset != nbytes)
     fail("file length: expected " + std::to_string(offset + nbytes) + " bytes (" + std::to_string(offset) + " header + " +
-         std::to_string(nbytes) + " data for shape " + shape_string(shape) + " " + dtype_name(*dtype) + "), found " +
+         std::to_string(nbytes) + " data for shape " + shape_string(layout.shape) + " " + dtype_name(*dtype) + "), found " +
          std::to_string(size) + (size - offset < nbytes ? " (truncated)" : " (trailing bytes)"));
-  if (*dtype == DType::boolean)
-    for (std::size_t i = 0; i < nbytes; ++i)
-      if (p[offset + i] != 0 && p[offset + i] != 1)
-        fail("bool data: element " + std::to_string(i) + " has byte value " +
-             std::to_string(static_cast<unsigned char>(p[offset + i])) + ", expected 0 or 1");
+  layout.dtype = *dtype;
+  layout.count = *count;
+  layout.offset = offset;
+  return layout;
+}
 
+// Headers are read with at most this many bytes (numpy writes a few hundred).
+inline constexpr std::size_t kMaxNpyHeaderBytes = std::size_t(1) << 20;
+
+}  // namespace detail
+
+// Parses and validates a whole .npy file image; `source` names it in error messages.
+inline NpyArray parse_npy(std::vector<char> file, std::string source) {
+  detail::NpyLayout layout = detail::parse_npy_layout(file.data(), file.size(), file.size(), source);
+  const char* data = file.data() + layout.offset;
+  if (layout.dtype == DType::boolean)
+    for (std::size_t i = 0; i < layout.count; ++i)
+      if (data[i] != 0 && data[i] != 1)
+        detail::npy_fail(source, "bool data: element " + std::to_string(i) + " has byte value " +
+                                     std::to_string(static_cast<unsigned char>(data[i])) + ", expected 0 or 1");
   NpyArray a;
   a.file_ = std::move(file);
-  a.offset_ = offset;
-  a.dtype_ = *dtype;
-  a.shape_ = std::move(shape);
-  a.count_ = *count;
+  a.offset_ = layout.offset;
+  a.dtype_ = layout.dtype;
+  a.shape_ = std::move(layout.shape);
+  a.count_ = layout.count;
   a.source_ = std::move(source);
   return a;
 }
 
+// Reads a regular file (see detail::RegularFileReader): its header must account for the file's
+// size (from fstat) before the data is read.
 inline NpyArray read_npy(const std::filesystem::path& file) {
   std::vector<char> bytes;
   try {
-    bytes = detail::read_binary_file(file);
+    const detail::RegularFileReader reader(file);
+    const std::vector<char> head = reader.read(std::min(reader.size(), detail::kMaxNpyHeaderBytes));
+    detail::parse_npy_layout(head.data(), head.size(), reader.size(), file.string());
+    bytes = reader.read_all();
+  } catch (const NpyError&) {
+    throw;
   } catch (const std::runtime_error& e) {
     throw NpyError(e.what());
   }

@@ -1,5 +1,5 @@
 #pragma once
-// POSIX file helpers shared by JSON, .npy and checkpoint I/O: whole-file reads, durable (fsync'd)
+// POSIX file helpers shared by JSON, .npy and checkpoint I/O: reads of regular files only, durable (fsync'd)
 // and atomic (write a temporary, then rename) writes, unique temporary names. Every failure throws
 // std::runtime_error naming the file and the OS error.
 
@@ -12,6 +12,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <initializer_list>
+#include <limits>
 #include <random>
 #include <stdexcept>
 #include <string>
@@ -53,21 +54,58 @@ class FileDescriptor {
   int fd_ = -1;
 };
 
-inline std::vector<char> read_binary_file(const std::filesystem::path& file) {
-  FileDescriptor fd(file, O_RDONLY);
-  struct stat st {};
-  if (::fstat(fd.get(), &st) != 0) throw_os_error("cannot stat", file, errno);
-  if (!S_ISREG(st.st_mode)) throw std::runtime_error("'" + file.string() + "' is not a regular file");
-  std::vector<char> bytes(static_cast<std::size_t>(st.st_size));
-  std::size_t done = 0;
-  while (done < bytes.size()) {
-    const ssize_t n = ::read(fd.get(), bytes.data() + done, bytes.size() - done);
-    if (n < 0 && errno == EINTR) continue;
-    if (n < 0) throw_os_error("cannot read", file, errno);
-    if (n == 0) throw std::runtime_error("'" + file.string() + "' shrank while being read");
-    done += static_cast<std::size_t>(n);
+// A regular file open for reading: the one way every loader reads a file. Opening never blocks
+// (O_NONBLOCK), so a named pipe in the file's place is refused instead of waited on, like a
+// device or a directory; size() comes from fstat, so a caller compares it with what it expects
+// before reading (or allocating) anything.
+class RegularFileReader {
+ public:
+  explicit RegularFileReader(const std::filesystem::path& file) : file_(file), fd_(file, O_RDONLY | O_NONBLOCK | O_NOCTTY) {
+    struct stat st {};
+    if (::fstat(fd_.get(), &st) != 0) throw_os_error("cannot stat", file, errno);
+    if (!S_ISREG(st.st_mode)) throw std::runtime_error("'" + file.string() + "' is not a regular file (" + kind(st.st_mode) + ")");
+    size_ = static_cast<std::size_t>(st.st_size);
   }
-  return bytes;
+
+  std::size_t size() const { return size_; }
+
+  // The first n bytes (n <= size()).
+  std::vector<char> read(std::size_t n) const {
+    std::vector<char> bytes(n);
+    std::size_t done = 0;
+    while (done < n) {
+      const ssize_t got = ::pread(fd_.get(), bytes.data() + done, n - done, static_cast<off_t>(done));
+      if (got < 0 && errno == EINTR) continue;
+      if (got < 0) throw_os_error("cannot read", file_, errno);
+      if (got == 0) throw std::runtime_error("'" + file_.string() + "' shrank while being read");
+      done += static_cast<std::size_t>(got);
+    }
+    return bytes;
+  }
+  std::vector<char> read_all() const { return read(size_); }
+
+ private:
+  static std::string kind(mode_t mode) {
+    if (S_ISFIFO(mode)) return "a named pipe";
+    if (S_ISDIR(mode)) return "a directory";
+    if (S_ISCHR(mode) || S_ISBLK(mode)) return "a device";
+    if (S_ISSOCK(mode)) return "a socket";
+    return "not a plain file";
+  }
+
+  std::filesystem::path file_;
+  FileDescriptor fd_;
+  std::size_t size_ = 0;
+};
+
+// The whole content of a regular file of at most max_bytes (see RegularFileReader).
+inline std::vector<char> read_binary_file(const std::filesystem::path& file,
+                                          std::size_t max_bytes = std::numeric_limits<std::size_t>::max()) {
+  const RegularFileReader reader(file);
+  if (reader.size() > max_bytes)
+    throw std::runtime_error("'" + file.string() + "' has " + std::to_string(reader.size()) + " bytes, more than the " +
+                             std::to_string(max_bytes) + " expected");
+  return reader.read_all();
 }
 
 // Creates (or truncates) `file`, writes the chunks in order, fsyncs and closes it.

@@ -30,8 +30,10 @@ inline json parse_json(std::string_view text, const std::string& source) {
   }
 }
 
+inline constexpr std::size_t kMaxJsonFileBytes = std::size_t(1) << 30;
+
 inline json read_json_file(const std::filesystem::path& file) {
-  const std::vector<char> bytes = detail::read_binary_file(file);
+  const std::vector<char> bytes = detail::read_binary_file(file, kMaxJsonFileBytes);
   return parse_json(std::string_view(bytes.data(), bytes.size()), file.string());
 }
 

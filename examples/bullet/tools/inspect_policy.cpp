@@ -103,7 +103,7 @@ int main(int argc, char** argv) {
     TaskEnv env(all_tasks(fit)[std::size_t(order[std::size_t(o.stage)])], env_config);
 
     cider::ActorCriticConfig model;
-    cider::read_model(config.at("rlpd").at("model"), "config.rlpd.model", model);
+    cider::detail::read_config(config.at("rlpd").at("model"), "config.rlpd.model", model);
     cider::ActorCritic<float> ac(env.observation_spec(), env.action_dim(), model, 0);
     const std::filesystem::path snap = o.snapshot.empty() ? cider::expert_snapshot_dir(run, std::size_t(o.stage)) : std::filesystem::path(o.snapshot);
     cider::load_policy(ac, cider::load_policy_snapshot<float>(snap), snap.string());

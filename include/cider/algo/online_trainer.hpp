@@ -49,14 +49,27 @@ struct TrainerConfig {
   std::string checkpoint_dir;       // empty: no checkpoints
   long long checkpoint_interval = 5000;  // env steps between checkpoints (taken at episode ends)
 
-  void validate() const {
-    if (success_streak < 1) throw std::invalid_argument("TrainerConfig: success_streak must be at least 1");
-    if (demonstrations < 0 || max_env_steps <= 0 || learner_steps_per_env_step < 0 || eval_episodes <= 0 ||
-        online_capacity <= 0 || demo_capacity <= 0 || learning_starts < 0 || eval_interval < 0)
-      throw std::invalid_argument("TrainerConfig: counts must be non-negative and capacities, budget, eval_episodes positive");
-    if (!(success_threshold >= 0 && success_threshold <= 1))
-      throw std::invalid_argument("TrainerConfig: success_threshold must be in [0, 1]");
+  template <class Self, class Visit>
+  static void fields(Self& c, Visit& v) {
+    using detail::Range;
+    v.number("demonstrations", c.demonstrations, Range::closed(0, detail::kMaxEpisodes));
+    v.number("max_env_steps", c.max_env_steps, Range::closed(1, detail::kMaxSteps));
+    v.number("learner_steps_per_env_step", c.learner_steps_per_env_step, Range::closed(0, 1000));
+    v.number("learning_starts", c.learning_starts, Range::closed(0, detail::kMaxSteps));
+    v.number("eval_interval", c.eval_interval, Range::closed(0, detail::kMaxSteps));
+    v.number("eval_episodes", c.eval_episodes, Range::closed(1, detail::kMaxEpisodes));
+    v.number("success_threshold", c.success_threshold, Range::closed(0, 1));
+    v.number("success_streak", c.success_streak, Range::closed(1, detail::kMaxEpisodes));
+    v.value("stop_on_success", c.stop_on_success);
+    v.value("bootstrap_into_takeover", c.bootstrap_into_takeover);
+    v.value("restore_best", c.restore_best);
+    v.number("online_capacity", c.online_capacity, Range::closed(1, detail::kMaxCapacity));
+    v.number("demo_capacity", c.demo_capacity, Range::closed(1, detail::kMaxCapacity));
+    v.number("log_interval", c.log_interval, Range::closed(0, detail::kMaxSteps));
+    v.value("checkpoint_dir", c.checkpoint_dir);
+    v.number("checkpoint_interval", c.checkpoint_interval, Range::closed(1, detail::kMaxSteps));
   }
+  void validate(const std::string& where = "TrainerConfig") const { detail::check_config(*this, where); }
 };
 
 struct EvalPoint {
@@ -121,7 +134,13 @@ inline TrainerState trainer_state_from_json(const json& j, const std::string& wh
   s.next_eval = json_get<long long>(j, "next_eval", where);
   s.next_checkpoint = json_get<long long>(j, "next_checkpoint", where);
   s.streak = json_get<int>(j, "streak", where);
-  for (const auto& p : json_member(j, "curve", where)) s.curve.push_back({p.at(0).get<long long>(), p.at(1).get<double>()});
+  const json& curve = json_member(j, "curve", where);
+  if (!curve.is_array()) throw std::runtime_error(where + ": field 'curve': expected an array, found " + curve.type_name());
+  for (std::size_t i = 0; i < curve.size(); ++i) {
+    const std::string at = where + ": field 'curve'[" + std::to_string(i) + "]";
+    if (!curve[i].is_array() || curve[i].size() != 2) throw std::runtime_error(at + ": expected [env_steps, success]");
+    s.curve.push_back({json_as<long long>(curve[i][0], at), json_as<double>(curve[i][1], at)});
+  }
   for (int v : json_get<std::vector<int>>(j, "recent_success", where)) s.recent_success.push_back(v);
   s.wall_seconds = json_get<double>(j, "wall_seconds", where);
   return s;

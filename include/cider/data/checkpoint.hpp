@@ -298,6 +298,11 @@ class CheckpointReader {
   // `owner` names the destination in errors (e.g. "the model").
   template <class T>
   void copy_to(const std::string& name, const Shape& expected, T* dst, const std::string& owner = "the caller") const {
+    check_tensor<T>(name, expected, owner).copy_to(dst);
+  }
+  // Tensor `name` after checking it has dtype_of<T>() and shape `expected`.
+  template <class T>
+  const NpyArray& check_tensor(const std::string& name, const Shape& expected, const std::string& owner = "the caller") const {
     const std::string wanted = shape_string(expected) + " " + dtype_name(dtype_of<T>());
     const auto it = tensors_.find(name);
     if (it == tensors_.end()) fail("missing tensor '" + name + "': " + owner + " expects " + wanted + ", the checkpoint has none");
@@ -305,7 +310,7 @@ class CheckpointReader {
     if (a.dtype() != dtype_of<T>() || a.shape() != expected)
       fail("tensor '" + name + "': " + owner + " expects " + wanted + ", the checkpoint has " + shape_string(a.shape()) + " " +
            dtype_name(a.dtype()));
-    a.copy_to(dst);
+    return a;
   }
 
   template <class T>
@@ -338,6 +343,16 @@ class CheckpointReader {
 
   [[noreturn]] void fail(const std::string& what) const {
     throw CheckpointError("checkpoint '" + dir_.string() + "': " + what);
+  }
+  // Runs `check`, a live object's own check of restored values, and reports the
+  // std::invalid_argument it throws as a failure of this checkpoint, naming `owner`.
+  template <class Check>
+  void check_restored(const std::string& owner, Check&& check) const {
+    try {
+      check();
+    } catch (const std::invalid_argument& e) {
+      fail(owner + ": " + e.what());
+    }
   }
 
  private:
@@ -385,10 +400,11 @@ class CheckpointReader {
       const std::optional<DType> dtype = dtype_from_name(dtype_str);
       if (!dtype) fail(at + ": field 'dtype': expected float32, float64, uint8, int32, int64 or bool, found \"" + dtype_str + "\"");
 
-      std::vector<char> content = detail::read_binary_file(dir_ / file);
-      if (content.size() != bytes)
+      const detail::RegularFileReader reader(dir_ / file);
+      if (reader.size() != bytes)
         fail("file '" + file + "' (tensor '" + name + "'): size: expected " + std::to_string(bytes) + " bytes, found " +
-             std::to_string(content.size()) + (content.size() < bytes ? " (truncated)" : ""));
+             std::to_string(reader.size()) + (reader.size() < bytes ? " (truncated)" : ""));
+      std::vector<char> content = reader.read_all();
       const std::string found = detail::checksum_string(detail::Fnv1a64().update(content.data(), content.size()).value());
       if (found != checksum)
         fail("file '" + file + "' (tensor '" + name + "'): checksum: expected " + checksum + ", found " + found +
@@ -502,6 +518,12 @@ class CheckpointRestore {
         reader_.fail(owner + ": " + key + ": the model has " + json(mine).dump() + ", the checkpoint has " + json(theirs).dump());
     const std::int64_t steps = reader_.scalar<std::int64_t>(prefix + "/steps", owner);
     const double lr = reader_.scalar<double>(prefix + "/lr", owner);
+    reader_.check_restored(owner, [&] {
+      AdamConfig restored = c;
+      restored.lr = lr;
+      restored.validate("Adam");
+      Adam<T>::check_steps(steps);
+    });
     std::set<std::string> expected;
     for (const char* key : {"steps", "lr", "beta1", "beta2", "eps"}) expected.insert(prefix + "/" + key);
     std::vector<std::pair<VectorX<T>, VectorX<T>>> staged;
@@ -511,6 +533,7 @@ class CheckpointRestore {
       staged.emplace_back(VectorX<T>(s.m.size()), VectorX<T>(s.v.size()));
       reader_.copy_to(group + "/m", shape, staged.back().first.data(), owner);
       reader_.copy_to(group + "/v", shape, staged.back().second.data(), owner);
+      reader_.check_restored(owner, [&] { Adam<T>::check_moments(staged.back().first, staged.back().second, group); });
       expected.insert(group + "/m");
       expected.insert(group + "/v");
     }

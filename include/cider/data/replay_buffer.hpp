@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <memory>
 #include <random>
+#include <set>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -51,7 +52,10 @@ class ReplayBuffer {
   ReplayBuffer() = default;
   ReplayBuffer(ObservationSpec spec, int action_dim, Eigen::Index capacity) : spec_(std::move(spec)), action_dim_(action_dim) {
     if (capacity <= 0) throw std::invalid_argument("ReplayBuffer: capacity must be positive");
-    if (action_dim <= 0) throw std::invalid_argument("ReplayBuffer: action_dim must be positive");
+    if (action_dim <= 0 || action_dim > kMaxActionDim)
+      throw std::invalid_argument("ReplayBuffer: action_dim must be in [1, " + std::to_string(kMaxActionDim) + "], found " +
+                                  std::to_string(action_dim));
+    check_observation_spec(spec_, "ReplayBuffer: observation spec");
     state_.resize(spec_.state_dim, capacity);
     next_state_.resize(spec_.state_dim, capacity);
     for (const CameraSpec& c : spec_.cameras) {
@@ -72,7 +76,7 @@ class ReplayBuffer {
     if (action.size() != action_dim_)
       throw std::invalid_argument("ReplayBuffer: action has " + std::to_string(action.size()) + " entries, expected " +
                                   std::to_string(action_dim_));
-    if (!action.allFinite() || !std::isfinite(reward)) throw std::invalid_argument("ReplayBuffer: action or reward is NaN or Inf");
+    check_values(obs.state, next.state, action, reward, "ReplayBuffer");
     const Eigen::Index i = next_;
     state_.col(i) = obs.state;
     next_state_.col(i) = next.state;
@@ -168,7 +172,7 @@ class ReplayBuffer {
   void stage_restore(const Reader& r, Restore& restore, const std::string& prefix) {
     const std::string p = prefix.empty() ? "" : prefix + "/";
     const std::string owner = "replay buffer '" + prefix + "'";
-    const auto size = r.template scalar<std::int64_t>(p + "size", owner);
+    const auto size = saved_size(r, prefix);
     auto cursor = r.template scalar<std::int64_t>(p + "cursor", owner);
     const auto added = r.template scalar<std::int64_t>(p + "added", owner);
     const auto saved_capacity = r.template scalar<std::int64_t>(p + "capacity", owner);
@@ -177,12 +181,15 @@ class ReplayBuffer {
       throw std::runtime_error(owner + ": a full ring saved with capacity " + std::to_string(saved_capacity) +
                                " cannot be restored into capacity " + std::to_string(capacity()));
     if (added == size && size < capacity()) cursor = size;
-    if (size < 0 || size > capacity() || cursor < 0 || cursor >= capacity())
-      throw std::runtime_error(owner + ": size " + std::to_string(size) + " or cursor " + std::to_string(cursor) +
-                               " does not fit capacity " + std::to_string(capacity()));
+    r.check_restored(owner, [&] { check_counters(cursor, size, added); });
     auto staged = std::make_shared<ReplayBuffer>(*this);
     for_each_field(*staged, [&](const std::string& name, auto& field, std::size_t rows) {
       r.copy_to(p + name, {std::size_t(size), rows}, field.data(), owner);
+    });
+    r.check_restored(owner, [&] {
+      for (Eigen::Index i = 0; i < size; ++i)
+        check_values(staged->state_.col(i), staged->next_state_.col(i), staged->action_.col(i), staged->reward_(i),
+                     "transition " + std::to_string(i));
     });
     restore.on_commit([this, staged, size, cursor, added] {
       *this = std::move(*staged);
@@ -192,10 +199,30 @@ class ReplayBuffer {
     });
   }
 
+  // The number of transitions saved under `prefix`, after checking that the tensors there are
+  // exactly this buffer's fields, each with that many rows of this buffer's layout. Copies
+  // nothing: a loader calls it on a small buffer of the saved spec before allocating the real one.
+  template <class Reader>
+  Eigen::Index saved_size(const Reader& r, const std::string& prefix) const {
+    const std::string p = prefix.empty() ? "" : prefix + "/";
+    const std::string owner = "replay buffer '" + prefix + "'";
+    const auto size = r.template scalar<std::int64_t>(p + "size", owner);
+    if (size < 0) r.fail(owner + ": size " + std::to_string(size) + " is negative");
+    std::set<std::string> expected{p + "cursor", p + "size", p + "added", p + "capacity"};
+    for_each_field(*this, [&](const std::string& name, const auto& field, std::size_t rows) {
+      using Scalar = typename std::decay_t<decltype(field)>::Scalar;
+      r.template check_tensor<Scalar>(p + name, {std::size_t(size), rows}, owner);
+      expected.insert(p + name);
+    });
+    for (const std::string& name : prefix.empty() ? r.names() : r.names_under(prefix))
+      if (!expected.count(name))
+        r.fail(owner + ": extra tensor '" + name + "': the buffer's observation spec has no such field");
+    return Eigen::Index(size);
+  }
+
   Eigen::Index cursor() const { return next_; }
   void set_cursor(Eigen::Index next, Eigen::Index size, long long added) {
-    if (next < 0 || next >= capacity() || size < 0 || size > capacity())
-      throw std::invalid_argument("ReplayBuffer: cursor or size out of range");
+    check_counters(next, size, added);
     next_ = next;
     size_ = size;
     added_ = added;
@@ -218,11 +245,32 @@ class ReplayBuffer {
     f("intervened", self.intervened_, 1);
   }
 
+  // The values of every stored transition are finite: add() and a restore both check them here.
+  // `where` names the transition in errors.
+  template <class State, class Action>
+  static void check_values(const State& state, const State& next_state, const Action& action, double reward,
+                           const std::string& where) {
+    const auto fail = [&](const std::string& what) { throw std::invalid_argument(where + ": " + what + " contains NaN or Inf"); };
+    if (!state.allFinite()) fail("observation state");
+    if (!next_state.allFinite()) fail("next observation state");
+    if (!action.allFinite()) fail("action");
+    if (!std::isfinite(reward)) fail("reward (" + std::to_string(reward) + ")");
+  }
+  // The ring's counters: set_cursor() and a restore both check them here.
+  void check_counters(long long cursor, long long size, long long added) const {
+    if (size < 0 || size > capacity() || cursor < 0 || cursor >= capacity())
+      throw std::invalid_argument("size " + std::to_string(size) + " or cursor " + std::to_string(cursor) +
+                                  " does not fit capacity " + std::to_string(capacity()));
+    if (added < size) throw std::invalid_argument("added " + std::to_string(added) + " is below size " + std::to_string(size));
+    if (added > size && size != capacity())
+      throw std::invalid_argument("added " + std::to_string(added) + " exceeds size " + std::to_string(size) +
+                                  " of a ring that is not full (capacity " + std::to_string(capacity()) + ")");
+  }
+
   void check(const Observation& o, const char* what) const {
     if (o.state.size() != spec_.state_dim)
       throw std::invalid_argument(std::string("ReplayBuffer: ") + what + " has " + std::to_string(o.state.size()) +
                                   " state entries, expected " + std::to_string(spec_.state_dim));
-    if (!o.state.allFinite()) throw std::invalid_argument(std::string("ReplayBuffer: ") + what + " contains NaN or Inf");
     if (o.images.size() != spec_.cameras.size())
       throw std::invalid_argument(std::string("ReplayBuffer: ") + what + " has " + std::to_string(o.images.size()) +
                                   " images, expected " + std::to_string(spec_.cameras.size()));

@@ -4,6 +4,7 @@
 
 #include <Eigen/Core>
 
+#include <cmath>
 #include <cstdint>
 #include <map>
 #include <optional>
@@ -29,6 +30,31 @@ struct ObservationSpec {
   int state_dim = 0;
   std::vector<CameraSpec> cameras;
 };
+
+inline constexpr long long kMaxStateDim = 1 << 20;
+inline constexpr int kMaxActionDim = 1 << 16;
+inline constexpr long long kMaxCameraChannels = 256;
+inline constexpr long long kMaxCameraSide = 8192;
+inline constexpr long long kMaxCameraPixels = 1 << 26;  // channels x height x width: pixels() cannot overflow
+
+// A spec within the limits above: every size positive (state_dim may be 0), so that buffers
+// can be sized from it. Throws std::invalid_argument naming `where` and the field.
+inline void check_observation_spec(const ObservationSpec& spec, const std::string& where) {
+  const auto require = [&](long long v, long long lo, long long hi, const std::string& field) {
+    if (v < lo || v > hi)
+      throw std::invalid_argument(where + "." + field + ": expected a value in [" + std::to_string(lo) + ", " + std::to_string(hi) +
+                                  "], found " + std::to_string(v));
+  };
+  require(spec.state_dim, 0, kMaxStateDim, "state_dim");
+  for (std::size_t i = 0; i < spec.cameras.size(); ++i) {
+    const CameraSpec& c = spec.cameras[i];
+    const std::string at = "cameras[" + std::to_string(i) + "]";
+    require(c.channels, 1, kMaxCameraChannels, at + ".channels");
+    require(c.height, 1, kMaxCameraSide, at + ".height");
+    require(c.width, 1, kMaxCameraSide, at + ".width");
+    require(static_cast<long long>(c.channels) * c.height * c.width, 1, kMaxCameraPixels, at + ": channels x height x width");
+  }
+}
 
 struct Observation {
   Vector state;
@@ -81,18 +107,19 @@ class Env {
     return last_;
   }
 
+  // Checks the proposal and the operator's replacement alike, then the simulator's result.
   StepResult step(const Vector& proposed) {
-    if (proposed.size() != action_dim())
-      throw std::invalid_argument(name() + ": action has " + std::to_string(proposed.size()) +
-                                  " entries, expected " + std::to_string(action_dim()));
-    if (!proposed.allFinite()) throw std::invalid_argument(name() + ": action contains NaN or Inf");
+    check_action(proposed, "action");
     std::optional<Vector> replacement;
     if (operator_) replacement = operator_->intervene(last_, proposed);
+    if (replacement) check_action(*replacement, "operator's action");
     const Vector action = (replacement ? *replacement : proposed).cwiseMax(-1.f).cwiseMin(1.f);
     StepResult result = do_step(action);
     result.action = action;
     result.intervened = replacement.has_value();
     check_observation(result.observation);
+    if (!std::isfinite(result.reward))
+      throw std::runtime_error(name() + ": reward is " + std::to_string(result.reward) + ", expected a finite number");
     last_ = result.observation;
     return result;
   }
@@ -107,6 +134,13 @@ class Env {
   virtual StepResult do_step(const Vector& action) = 0;
 
  private:
+  // An action has action_dim() finite entries; `what` names whose it is.
+  void check_action(const Vector& a, const char* what) const {
+    if (a.size() != action_dim())
+      throw std::invalid_argument(name() + ": " + what + " has " + std::to_string(a.size()) + " entries, expected " +
+                                  std::to_string(action_dim()));
+    if (!a.allFinite()) throw std::invalid_argument(name() + ": " + what + " contains NaN or Inf");
+  }
   void check_observation(const Observation& obs) const {
     const ObservationSpec spec = observation_spec();
     if (obs.state.size() != spec.state_dim)

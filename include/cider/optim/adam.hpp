@@ -3,10 +3,12 @@
 // the groups in its mask, keeps (m, v) per group, and zeroes those groups' gradients after a step
 // so that the next stream starts from zero.
 
+#include "cider/detail/config_fields.hpp"
 #include "cider/nn/params.hpp"
 
 #include <cmath>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
 namespace cider {
@@ -16,6 +18,20 @@ struct AdamConfig {
   double beta1 = 0.9;
   double beta2 = 0.999;
   double eps = 1e-8;
+
+  // The ranges, also used by the configs that embed an AdamConfig under their own field names.
+  static constexpr detail::Range kLr = detail::Range::left_open(0, 1);
+  static constexpr detail::Range kBeta = detail::Range::right_open(0, 1);
+  static constexpr detail::Range kEps = detail::Range::left_open(0, 1);
+
+  template <class Self, class Visit>
+  static void fields(Self& c, Visit& v) {
+    v.number("lr", c.lr, kLr);
+    v.number("beta1", c.beta1, kBeta);
+    v.number("beta2", c.beta2, kBeta);
+    v.number("eps", c.eps, kEps);
+  }
+  void validate(const std::string& where = "AdamConfig") const { detail::check_config(*this, where); }
 };
 
 template <class T>
@@ -28,9 +44,7 @@ class Adam {
   };
 
   Adam(const ParamStore<T>& store, GroupMask groups, AdamConfig config = {}) : config_(config), mask_(groups) {
-    if (!(config.lr > 0) || !(config.beta1 >= 0 && config.beta1 < 1) || !(config.beta2 >= 0 && config.beta2 < 1) ||
-        !(config.eps > 0))
-      throw std::invalid_argument("Adam: need lr > 0, beta1 and beta2 in [0, 1), eps > 0");
+    config.validate("Adam");
     for (int g = 0; g < store.num_groups(); ++g)
       if (groups.allows(g)) {
         const auto n = store.values(g).size();
@@ -58,9 +72,29 @@ class Adam {
 
   GroupMask mask() const { return mask_; }
   const AdamConfig& config() const { return config_; }
-  void set_lr(double lr) { config_.lr = lr; }
+  void set_lr(double lr) {
+    AdamConfig changed = config_;
+    changed.lr = lr;
+    changed.validate("Adam");
+    config_ = changed;
+  }
   long long steps() const { return steps_; }
-  void set_steps(long long s) { steps_ = s; }
+  void set_steps(long long s) {
+    check_steps(s);
+    steps_ = s;
+  }
+
+  // The invariants of the state, which step() keeps and a restore checks: a non-negative step
+  // count, finite first moments, finite non-negative second moments. `where` names the group.
+  static void check_steps(long long steps) {
+    if (steps < 0) throw std::invalid_argument("Adam: steps: expected a value >= 0, found " + std::to_string(steps));
+  }
+  static void check_moments(const VectorX<T>& m, const VectorX<T>& v, const std::string& where) {
+    if (!m.allFinite()) throw std::invalid_argument(where + ": the first moment m contains NaN or Inf");
+    if (!v.allFinite() || (v.array() < T(0)).any())
+      throw std::invalid_argument(where + ": the second moment v must be finite and non-negative, found min " +
+                                  std::to_string(double(v.minCoeff())));
+  }
   std::vector<GroupState>& state() { return state_; }
   const std::vector<GroupState>& state() const { return state_; }
 

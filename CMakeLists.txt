@@ -36,9 +36,11 @@ target_include_directories(cider INTERFACE
 target_link_libraries(cider INTERFACE Eigen3::Eigen xtensor nlohmann_json::nlohmann_json)
 
 # Flags for the project's own binaries (tests, examples, benchmarks): never part of cider::cider.
-add_library(cider_local_flags INTERFACE)
+add_library(cider_warnings INTERFACE)
 # GCC 12 reports false (maybe-)uninitialized warnings inside its AVX-512 intrinsics used by Eigen.
-target_compile_options(cider_local_flags INTERFACE -Wall -Wextra $<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized -Wno-uninitialized>)
+target_compile_options(cider_warnings INTERFACE -Wall -Wextra $<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized -Wno-uninitialized>)
+add_library(cider_local_flags INTERFACE)
+target_link_libraries(cider_local_flags INTERFACE cider_warnings)
 if(CIDER_NATIVE)
   target_compile_options(cider_local_flags INTERFACE -march=native)
 endif()

@@ -14,6 +14,23 @@ foreach(source ${CIDER_TEST_SOURCES})
     ENVIRONMENT "CIDER_SOURCE_DIR=${PROJECT_SOURCE_DIR}\\;CIDER_BINARY_DIR=${PROJECT_BINARY_DIR}")
 endforeach()
 
+# Issue 12: two units built for different instruction sets, linked into one binary, must agree on
+# cider's classes. Not cider_local_flags: its -march=native would override the units' flags.
+# Eigen's allocator depends on EIGEN_MAX_ALIGN_BYTES, so all units fix it, as Eigen documents for
+# mixing instruction sets. The units without AVX-512 come first: the linker keeps the first copy of
+# an inline function, so on a CPU without AVX-512 their calls reach no AVX-512 code.
+if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang" AND CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64)$")
+  add_executable(test_mixed_isa mixed_isa/test_mixed_isa.cpp mixed_isa/probe_baseline.cpp mixed_isa/probe_avx512.cpp test_main.cpp)
+  target_link_libraries(test_mixed_isa PRIVATE cider::cider doctest::doctest cider_warnings)
+  target_compile_definitions(test_mixed_isa PRIVATE EIGEN_MAX_ALIGN_BYTES=64)
+  set_source_files_properties(mixed_isa/probe_avx512.cpp PROPERTIES
+    COMPILE_OPTIONS "-mavx512f;-mavx512dq;-mavx512bw;-mavx512vl;-mfma")
+  set_source_files_properties(mixed_isa/probe_baseline.cpp PROPERTIES COMPILE_OPTIONS "-march=x86-64")
+  doctest_discover_tests(test_mixed_isa TEST_PREFIX "test_mixed_isa: ")
+else()
+  message(STATUS "test_mixed_isa needs GCC or Clang on x86-64: not built")
+endif()
+
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/consumer/CMakeLists.txt)
   add_subdirectory(consumer)
 endif()

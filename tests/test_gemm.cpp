@@ -1,13 +1,17 @@
 // Gemm<float> against a naive double-precision product over many shapes (tile multiples and
-// not), all transpose combinations, overwrite and accumulate. In builds with AVX-512 the products
+// not), all transpose combinations, overwrite and accumulate. On a CPU with AVX-512 the products
 // must go through cider's own kernel (gemm_avx512.hpp), not fall back to Eigen's.
 #include <doctest/doctest.h>
 
 #include "cider/autodiff/gemm.hpp"
 
 #include <cmath>
+#include <fstream>
 #include <limits>
+#include <optional>
 #include <random>
+#include <sstream>
+#include <string>
 #include <tuple>
 #include <vector>
 
@@ -95,15 +99,31 @@ void check_all_transposes(Gemm<float>& gemm, Eigen::Index m, Eigen::Index n, Eig
     for (int tb = 0; tb < 2; ++tb) check_product(gemm, m, n, k, ta, tb, unsigned(m * 7919 + n * 104729 + k * 31 + ta * 2 + tb));
 }
 
+// Whether /proc/cpuinfo lists the avx512f flag (an x86-64 Linux CPU), read independently of the
+// check in gemm.hpp; nullopt where there is no such file.
+std::optional<bool> cpuinfo_lists_avx512f() {
+  std::ifstream in("/proc/cpuinfo");
+  if (!in) return std::nullopt;
+  for (std::string line; std::getline(in, line);) {
+    if (line.rfind("flags", 0) != 0) continue;
+    std::istringstream words(line);
+    for (std::string w; words >> w;)
+      if (w == "avx512f") return true;
+    return false;
+  }
+  return false;
+}
+
 }  // namespace
 
-TEST_CASE("Gemm<float> uses the AVX-512 kernel exactly when the build has AVX-512") {
-#ifdef __AVX512F__
-  constexpr bool expected = true;
-#else
-  constexpr bool expected = false;
-#endif
-  static_assert(Gemm<float>::avx512_path(256, 256, 256) == expected);
+TEST_CASE("Gemm<float> uses the AVX-512 kernel exactly when the CPU has AVX-512") {
+  const std::optional<bool> listed = cpuinfo_lists_avx512f();
+  if (!listed) {
+    MESSAGE("no /proc/cpuinfo: the CPU's features are unknown here");
+    return;
+  }
+  const bool expected = CIDER_GEMM_AVX512 && *listed;
+  CHECK(Gemm<float>::avx512_path(256, 256, 256) == expected);
   CHECK(Gemm<float>::avx512_path(2, 2, 16) == expected);
   CHECK(Gemm<float>::avx512_path(12, 256, 64) == expected);
   CHECK_FALSE(Gemm<double>::avx512_path(256, 256, 256));
@@ -113,6 +133,24 @@ TEST_CASE("Gemm<float> uses the AVX-512 kernel exactly when the build has AVX-51
   CHECK_FALSE(Gemm<float>::avx512_path(256, 256, 1));
   CHECK_FALSE(Gemm<float>::avx512_path(256, 256, 0));
 }
+
+#if CIDER_GEMM_AVX512
+TEST_CASE("Gemm<float>::run takes the AVX-512 kernel when avx512_path() says so") {
+  // The kernel and Eigen sum in different orders (k = 1000 in blocks of 250 against Eigen's),
+  // so the bits show which one ran.
+  const Eigen::Index m = 40, n = 30, k = 1000;
+  if (!Gemm<float>::avx512_path(m, n, k)) return;
+  const Mf a = Mf::Random(m, k), b = Mf::Random(k, n);
+  Mf via_run(m, n), via_kernel(m, n);
+  Gemm<float> gemm;
+  gemm.run(Map(via_run.data(), m, n), ConstMap(a.data(), m, k), false, ConstMap(b.data(), k, n), false, false);
+  cider::gemm_avx512::Workspace ws;
+  cider::gemm_avx512::gemm(m, n, k, a.data(), m, false, b.data(), k, false, via_kernel.data(), m, false, ws);
+  const Mf via_eigen = a * b;
+  CHECK(via_run == via_kernel);
+  CHECK(via_run != via_eigen);
+}
+#endif
 
 TEST_CASE("Gemm<float> with an empty inner dimension writes zeros or leaves C alone") {
   Gemm<float> gemm;

@@ -7,18 +7,20 @@
 // with packing buffers it keeps between calls. Products with a unit dimension (matrix-vector,
 // outer product) go through Eigen's expression path, which allocates nothing for them.
 // Relies on Eigen 3.4's internal general_matrix_matrix_product; the tests pin its behaviour.
-// Gemm<float> compiled with AVX-512 (__AVX512F__) uses cider's own kernel (gemm_avx512.hpp)
-// instead: 1.3-1.4x Eigen's speed on 256-wide products, up to 2x on thin ones (bench_nn BM_Gemm);
-// avx512_path() says which products take it.
+// On x86-64, Gemm<float> uses cider's own kernel (gemm_avx512.hpp) instead when the CPU runs
+// AVX-512F, checked at run time: 1.3-1.4x Eigen's speed on 256-wide products, up to 2x on thin
+// ones (bench_nn BM_Gemm); avx512_path() says which products take it. The kernel is compiled for
+// AVX-512 in every translation unit and Gemm's members never depend on the instruction set, so
+// translation units built with different -march flags agree on Gemm, Tape and everything that
+// embeds them. Eigen's fallback kernel is Eigen's inline code, compiled with each translation
+// unit's flags as any Eigen product is; its objects' layout is the same.
+
+#include "cider/autodiff/gemm_avx512.hpp"
 
 #include <Eigen/Core>
 
 #include <algorithm>
 #include <type_traits>
-
-#ifdef __AVX512F__
-#include "cider/autodiff/gemm_avx512.hpp"
-#endif
 
 namespace cider {
 
@@ -35,8 +37,8 @@ class Gemm {
     const Eigen::Index k = trans_a ? a.rows() : a.cols();
     const Eigen::Index n = trans_b ? b.rows() : b.cols();
     eigen_assert((trans_b ? b.cols() : b.rows()) == k && c.rows() == m && c.cols() == n);
-#ifdef __AVX512F__
-    if constexpr (std::is_same_v<T, float>) {
+#if CIDER_GEMM_AVX512
+    if constexpr (kFloat) {
       if (avx512_path(m, n, k)) {
         gemm_avx512::gemm(m, n, k, a.data(), a.rows(), trans_a, b.data(), b.rows(), trans_b, c.data(), c.rows(), accumulate,
                           avx512_);
@@ -57,18 +59,23 @@ class Gemm {
     else kernel<Eigen::RowMajor, Eigen::RowMajor>(c, a, b, m, n, k, blocking);
   }
 
-  // True if this build computes products of these sizes with the AVX-512 kernel.
-  static constexpr bool avx512_path(Eigen::Index m, Eigen::Index n, Eigen::Index k) {
-    return kAvx512 && !unit_or_tiny(m, n, k);
+  // True if run() computes products of these sizes with the AVX-512 kernel on this CPU.
+  static bool avx512_path(Eigen::Index m, Eigen::Index n, Eigen::Index k) {
+    return kFloat && !unit_or_tiny(m, n, k) && cpu_runs_avx512();
   }
 
  private:
-#ifdef __AVX512F__
-  static constexpr bool kAvx512 = std::is_same_v<T, float>;
-  gemm_avx512::Workspace avx512_;
+  static constexpr bool kFloat = std::is_same_v<T, float>;
+
+  // Whether the CPU and the OS run AVX-512F code; asked once.
+  static bool cpu_runs_avx512() {
+#if CIDER_GEMM_AVX512
+    static const bool runs = (__builtin_cpu_init(), __builtin_cpu_supports("avx512f"));
+    return runs;
 #else
-  static constexpr bool kAvx512 = false;
+    return false;
 #endif
+  }
 
   // Empty, matrix-vector, outer and tiny products: Eigen's expression path.
   static constexpr bool unit_or_tiny(Eigen::Index m, Eigen::Index n, Eigen::Index k) {
@@ -109,6 +116,7 @@ class Gemm {
   }
 
   Buffer buffer_a_, buffer_b_;
+  gemm_avx512::Workspace avx512_;  // held on every target and CPU: the layout is the same everywhere
 };
 
 }  // namespace cider

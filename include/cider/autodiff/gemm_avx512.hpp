@@ -13,8 +13,11 @@
 // loads two vectors of the A panel and broadcasts the 12 values of the B panel. Edge tiles use
 // narrower instantiations (16 rows, 4 or 8 columns) and masked loads/stores of C. Operands
 // whose packing order runs across their storage order are packed through 16 x 16 transposes.
-
-#include <immintrin.h>
+//
+// Every function is compiled for AVX-512F (target attribute), whatever the including translation
+// unit's flags, so all translation units share one definition; call gemm() only on a CPU that
+// runs AVX-512F (Gemm checks). The kernel exists on x86-64 only (CIDER_GEMM_AVX512 is 1 there,
+// 0 elsewhere); Workspace exists everywhere, so Gemm's layout does not depend on the target.
 
 #include <Eigen/Core>
 
@@ -25,18 +28,43 @@ namespace gemm_avx512 {
 
 using Index = Eigen::Index;
 
+// The packing buffers, kept between calls.
+struct Workspace {
+  Eigen::Matrix<float, Eigen::Dynamic, 1> a, b;
+};
+
+}  // namespace gemm_avx512
+}  // namespace cider
+
+#if defined(__x86_64__)
+#define CIDER_GEMM_AVX512 1
+
+#include <immintrin.h>
+
+// The intrinsics below need AVX-512F only.
+#define CIDER_AVX512_TARGET __attribute__((target("avx512f")))
+
+#ifndef __clang__  // GCC 12 reports false (maybe-)uninitialized warnings inside its AVX-512 intrinsics
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wuninitialized"
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
+
+namespace cider {
+namespace gemm_avx512 {
+
 constexpr int kMr = 32;   // rows of the register tile (two zmm vectors)
 constexpr int kNr = 12;   // columns of the register tile
 constexpr Index kKc = 256;   // inner indices per packed block: a 12-column B panel (12 KiB) stays in L1
 constexpr Index kMc = 256;   // rows per packed A block (256 KiB at kc = 256): stays in L2
 constexpr Index kNc = 3072;  // columns per packed B block
 
-inline __mmask16 lanes(Index count) {
+CIDER_AVX512_TARGET inline __mmask16 lanes(Index count) {
   return count >= 16 ? __mmask16(0xffff) : __mmask16((1u << count) - 1u);
 }
 
 // In-place transpose of the 16 x 16 block held row by row in r[0..15].
-inline void transpose16(__m512 r[16]) {
+CIDER_AVX512_TARGET inline void transpose16(__m512 r[16]) {
   __m512 t[16];
   for (int i = 0; i < 16; i += 2) {  // 32-bit interleave of row pairs, within 128-bit lanes
     t[i] = _mm512_unpacklo_ps(r[i], r[i + 1]);
@@ -66,8 +94,8 @@ inline void transpose16(__m512 r[16]) {
 }
 
 // Packed panel width for a panel of count rows of A (at most kMr) or columns of B (at most kNr).
-inline int a_width(Index rows) { return rows > 16 ? 32 : 16; }
-inline int b_width(Index cols) { return cols > 8 ? 12 : cols > 4 ? 8 : 4; }
+CIDER_AVX512_TARGET inline int a_width(Index rows) { return rows > 16 ? 32 : 16; }
+CIDER_AVX512_TARGET inline int b_width(Index cols) { return cols > 8 ? 12 : cols > 4 ? 8 : 4; }
 
 // Packing: count rows of op(A) (Panel = kMr, Width = a_width) or columns of op(B) (Panel = kNr,
 // Width = b_width) for kc inner indices, into panels of Panel vectors; panel q (starting at
@@ -78,7 +106,7 @@ inline int b_width(Index cols) { return cols > 8 ? 12 : cols > 4 ? 8 : 4; }
 // Eight panels at a time, one inner index after the other: long sequential reads, and few
 // enough write streams (panels lie a multiple of 4 KiB apart) for the L1's associativity.
 template <int Panel, int (*Width)(Index)>
-void pack_contiguous(const float* src, Index ld, Index count, Index kc, float* dst) {
+CIDER_AVX512_TARGET void pack_contiguous(const float* src, Index ld, Index count, Index kc, float* dst) {
   constexpr Index kGroup = 8 * Panel;
   for (Index q0 = 0; q0 < count; q0 += kGroup)
     for (Index p = 0; p < kc; ++p)
@@ -94,7 +122,7 @@ void pack_contiguous(const float* src, Index ld, Index count, Index kc, float* d
 // For vectors stored along the inner index: vector i, index p is src[p + i ld]. Transposes
 // 16 x 16 blocks.
 template <int Panel, int (*Width)(Index)>
-void pack_transposed(const float* src, Index ld, Index count, Index kc, float* dst) {
+CIDER_AVX512_TARGET void pack_transposed(const float* src, Index ld, Index count, Index kc, float* dst) {
   for (Index q = 0; q < count; q += Panel) {
     const Index vectors = std::min<Index>(Panel, count - q);
     const int w = Width(vectors);
@@ -115,7 +143,8 @@ void pack_transposed(const float* src, Index ld, Index count, Index kc, float* d
 
 // C tile (rows x cols, at most 16 MV x NR) (+)= A panel (16 MV x kc) * B panel (kc x NR).
 template <int MV, int NR>
-void micro_kernel(Index kc, const float* a, const float* b, float* c, Index ldc, Index rows, Index cols, bool add) {
+CIDER_AVX512_TARGET void micro_kernel(Index kc, const float* a, const float* b, float* c, Index ldc, Index rows, Index cols,
+                                      bool add) {
   __m512 acc[NR][MV];
 #pragma GCC unroll 12
   for (int j = 0; j < NR; ++j)
@@ -146,15 +175,10 @@ void micro_kernel(Index kc, const float* a, const float* b, float* c, Index ldc,
   }
 }
 
-// The packing buffers, kept between calls.
-struct Workspace {
-  Eigen::Matrix<float, Eigen::Dynamic, 1> a, b;
-};
-
 // C (m x n, ldc) (+)= op(A) op(B); A is m x k (or k x m if trans_a) with leading dimension lda,
 // B is k x n (or n x k if trans_b) with leading dimension ldb.
-inline void gemm(Index m, Index n, Index k, const float* a, Index lda, bool trans_a, const float* b, Index ldb,
-                 bool trans_b, float* c, Index ldc, bool add, Workspace& ws) {
+CIDER_AVX512_TARGET inline void gemm(Index m, Index n, Index k, const float* a, Index lda, bool trans_a, const float* b,
+                                     Index ldb, bool trans_b, float* c, Index ldc, bool add, Workspace& ws) {
   // Even blocks of at most 1.25 kKc inner indices (262 and 300 in one block, 512 in two of 256).
   const Index k_blocks = (k + kKc + kKc / 4 - 1) / (kKc + kKc / 4);
   const Index kc_max = (k + k_blocks - 1) / k_blocks;
@@ -199,3 +223,11 @@ inline void gemm(Index m, Index n, Index k, const float* a, Index lda, bool tran
 
 }  // namespace gemm_avx512
 }  // namespace cider
+
+#ifndef __clang__
+#pragma GCC diagnostic pop
+#endif
+#undef CIDER_AVX512_TARGET
+#else
+#define CIDER_GEMM_AVX512 0
+#endif

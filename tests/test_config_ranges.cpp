@@ -7,6 +7,7 @@
 #include "test_util.hpp"
 
 #include <cmath>
+#include <cstdlib>
 #include <functional>
 #include <limits>
 
@@ -172,4 +173,18 @@ TEST_CASE("config ranges: the baselines' sections of the driver's config") {
   Td3BcConfig td3;
   td3.noise_clip = std::numeric_limits<double>::quiet_NaN();
   CHECK(contains(error_of<std::invalid_argument>([&] { td3.validate(); }), "noise_clip"));
+}
+
+TEST_CASE("config ranges: docs/reliability.md lists every field") {
+  const char* source = std::getenv("CIDER_SOURCE_DIR");
+  REQUIRE_MESSAGE(source, "CIDER_SOURCE_DIR is set by CTest");
+  const std::vector<char> bytes = detail::read_binary_file(std::filesystem::path(source) / "docs" / "reliability.md");
+  const std::string doc(bytes.begin(), bytes.end());
+  const auto rows = detail::config_ranges(ContinualConfig{}, "config.");
+  CHECK(rows.size() >= 50);
+  for (const auto& [path, range] : rows) {
+    const std::string row = "| `" + path + "` | " + (range.empty() ? "—" : range) + " |";
+    CAPTURE(row);
+    CHECK(contains(doc, row));
+  }
 }

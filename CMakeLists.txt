@@ -23,7 +23,6 @@ if(CIDER_TOP_LEVEL AND NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
 endif()
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
-find_package(xtensor REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 
 # The library: header-only, C++17, exported as cider::cider. No architecture flags here.
@@ -33,7 +32,7 @@ target_compile_features(cider INTERFACE cxx_std_17)
 target_include_directories(cider INTERFACE
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(cider INTERFACE Eigen3::Eigen xtensor nlohmann_json::nlohmann_json)
+target_link_libraries(cider INTERFACE Eigen3::Eigen nlohmann_json::nlohmann_json)
 
 # Flags for the project's own binaries (tests, examples, benchmarks): never part of cider::cider.
 add_library(cider_warnings INTERFACE)

@@ -5,7 +5,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-packages=(build-essential cmake pkg-config libeigen3-dev xtensor-dev nlohmann-json3-dev doctest-dev
+packages=(build-essential cmake pkg-config libeigen3-dev nlohmann-json3-dev doctest-dev
           libbullet-dev libbenchmark-dev libcli11-dev python3-numpy)
 missing=()
 for p in "${packages[@]}"; do

@@ -358,7 +358,7 @@ TEST_CASE("sequential offline SAC and TD3+BC train on the current task's dataset
     // The same learner driven by hand: stage k draws both batch halves from dataset k only.
     Rlpd<double> reference(spec, 2, rl, 5);
     std::unique_ptr<Td3Bc<double>> td3;
-    if (algo == OfflineRl::Td3Bc) td3 = std::make_unique<Td3Bc<double>>(reference, Td3BcConfig{}, derive_seed(5, 202, 0));
+    if (algo == OfflineRl::Td3Bc) td3 = std::make_unique<Td3Bc<double>>(reference, Td3BcConfig{}, derive_seed(5, seed_streams::td3bc_noise, 0));
     for (int k = 0; k < 2; ++k) {
       const ReplayBuffer& d = data[std::size_t(k)].transitions;
       if (td3)

@@ -152,6 +152,6 @@ TEST_CASE("Finetune+Replay mixes every old transition into the replay buffer; sc
   };
   s.set_hooks(h);
   s.run();
-  ActorCritic<float> fresh(family2.envs[0]->observation_spec(), 2, scratch.rlpd.model, derive_seed(7, 77, 1));
+  ActorCritic<float> fresh(family2.envs[0]->observation_spec(), 2, scratch.rlpd.model, derive_seed(7, seed_streams::stage_initialisation, 1));
   CHECK(actor_at_start[1] == fresh.store.values(fresh.store.require_group(groups::actor)));
 }

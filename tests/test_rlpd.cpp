@@ -353,7 +353,7 @@ struct ReachRun {
   OnlineTrainer<float> trainer;
   static RlpdConfig config() { return test::small_rlpd(); }
   ReachRun(std::uint64_t seed, TrainerConfig tc)
-      : op(env, derive_seed(seed, 99, 0)), learner(env.observation_spec(), 2, config(), seed), trainer(env, &op, learner, tc, seed, nullptr) {}
+      : op(env, derive_seed(seed, seed_streams::point_reach_operator, 0)), learner(env.observation_spec(), 2, config(), seed), trainer(env, &op, learner, tc, seed, nullptr) {}
 };
 TrainerConfig reach_trainer(long long steps) {
   TrainerConfig tc;

@@ -13,3 +13,7 @@ if(CIDER_BUILD_TESTS AND NOT CMAKE_VERSION VERSION_LESS 3.19)
                    -P ${CMAKE_CURRENT_SOURCE_DIR}/test_baselines_driver.cmake)
   set_tests_properties(cider_continual_baselines PROPERTIES TIMEOUT 120)
 endif()
+
+# Where a student's drift from its teacher comes from (encoder or actor), on a run's archives.
+add_executable(cider_drift_sources tools/drift_sources.cpp)
+target_link_libraries(cider_drift_sources PRIVATE cider::cider cider_local_flags)

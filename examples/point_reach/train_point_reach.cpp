@@ -36,7 +36,7 @@ int main(int argc, char** argv) {
 
   try {
     cider::PointReach env(cider::point_reach_task(task, tasks), {}, "point_reach/" + std::to_string(task));
-    cider::PointReachOperator op(env, cider::derive_seed(seed, 99, 0));
+    cider::PointReachOperator op(env, cider::derive_seed(seed, cider::seed_streams::point_reach_operator, 0));
     cider::RlpdConfig rc;
     rc.batch_size = batch;
     rc.target_entropy = -double(env.action_dim()) / 2;

@@ -125,7 +125,7 @@ int main(int argc, char** argv) {
     std::cout << env.name() << ", policy " << snap.string() << ", " << o.episodes << " episodes from seed " << o.seed << "\n";
     int successes = 0;
     for (int k = 0; k < o.episodes; ++k) {
-      cider::Observation obs = env.reset(cider::derive_seed(o.seed, 0, std::uint64_t(k)));
+      cider::Observation obs = env.reset(cider::derive_seed(o.seed, cider::seed_streams::inspection, std::uint64_t(k)));
       double closest = goal_distance(env), max_force = 0;
       bool success = false;
       int steps = 0;

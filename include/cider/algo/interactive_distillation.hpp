@@ -181,7 +181,7 @@ class InteractiveDistillation {
     const bool distilling = config_.distill && k > 0;
     if (distilling) prepare_distillation();
     if (k > 0 && (int(k) == config_.scratch_stage || config_.scratch_every_stage))
-      learner_ = make_learner(derive_seed(seed_, 77, k));  // the policy restarts from a fresh initialisation
+      learner_ = make_learner(derive_seed(seed_, seed_streams::stage_initialisation, k));  // the policy restarts from a fresh initialisation
     if (distilling) {
       distill_mask_ = config_.rlpd.routing.mask(streams::distill, learner_->model().store);
       distill_adam_ = std::make_unique<Adam<T>>(learner_->model().store, distill_mask_, config_.distill_adam);
@@ -191,7 +191,7 @@ class InteractiveDistillation {
     tc.checkpoint_dir.clear();
     if (config_.replay_old)
       for (const Archive& a : archives_.archives()) tc.online_capacity += a.transitions.size();
-    OnlineTrainer<T> trainer(*task.env, task.op, *learner_, tc, derive_seed(seed_, 55, k), log_);
+    OnlineTrainer<T> trainer(*task.env, task.op, *learner_, tc, derive_seed(seed_, seed_streams::stage_trainer, k), log_);
     if (config_.replay_old)
       for (const Archive& a : archives_.archives())
         for (Eigen::Index i = 0; i < a.transitions.size(); ++i) append_transition(a.transitions, i, trainer.online());
@@ -250,7 +250,7 @@ class InteractiveDistillation {
     }
     const ReplayBuffer& mine = own ? *own : online;
     return make_archive(name, {ArchiveSource{&mine, mine.size()}, ArchiveSource{&trainer.demo(), Eigen::Index(s.demonstration_transitions)}},
-                        config_.archive, derive_seed(seed_, 66, k));
+                        config_.archive, derive_seed(seed_, seed_streams::stage_archive, k));
   }
 
   void prepare_distillation() {
@@ -263,7 +263,7 @@ class InteractiveDistillation {
     }
     std::vector<long long> sizes;
     for (const Archive& a : archives_.archives()) sizes.push_back(a.transitions.size());
-    sampler_ = std::make_unique<TaskSampler>(sizes, config_.sampling, derive_seed(seed_, 88, archives_.size()));
+    sampler_ = std::make_unique<TaskSampler>(sizes, config_.sampling, derive_seed(seed_, seed_streams::distillation_sampler, archives_.size()));
   }
 
   void log_stage(std::size_t k) const {

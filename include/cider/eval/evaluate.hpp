@@ -61,7 +61,7 @@ template <class Act>
 std::vector<double> evaluation_sets(Env& env, Act&& act, int sets, int episodes, std::uint64_t seed, std::size_t task) {
   std::vector<double> rates;
   for (int s = 0; s < sets; ++s)
-    rates.push_back(evaluate(env, act, episodes, derive_seed(seed, 1000 + task, std::uint64_t(s))).success_rate());
+    rates.push_back(evaluate(env, act, episodes, derive_seed(seed, seed_streams::protocol_evaluation + task, std::uint64_t(s))).success_rate());
   return rates;
 }
 

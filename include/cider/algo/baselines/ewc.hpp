@@ -46,7 +46,7 @@ StageHooks<T> ewc_stage_hooks(std::shared_ptr<EwcPenalty<T>> penalty, EwcConfig 
     ActorCritic<T>& m = method.learner().model();
     const int g = m.store.require_group(config.group);
     VectorX<T> fisher = fisher_diagonal(m.encoder, m.policy, m.store, g, {&trainer.online(), &trainer.demo()}, config.fisher,
-                                        derive_seed(seed, 131, k));
+                                        derive_seed(seed, seed_streams::ewc_fisher, k));
     penalty->add_task(std::move(fisher), m.store.values(g));
     penalty->save(state_dir(method));
   };

@@ -233,7 +233,7 @@ class SequentialBC : public OfflineSequence<T> {
         model_(this->spec(), this->action_dim(), config_.model, seed),
         mask_(model_.store.mask_of(config_.trained_groups)),
         adam_(model_.store, mask_, config_.adam),
-        rng_(derive_seed(seed, 201, 0)) {
+        rng_(derive_seed(seed, seed_streams::offline_batches, 0)) {
     batch_.resize(this->spec(), this->action_dim(), config_.batch);
   }
   SequentialBC(std::vector<ContinualTask>, std::vector<Archive>&&, SequentialBcConfig, std::uint64_t, std::ostream* = nullptr) = delete;
@@ -314,7 +314,7 @@ class SequentialOfflineRL : public OfflineSequence<T> {
       : OfflineSequence<T>(config.algorithm == OfflineRl::Td3Bc ? "TD3+BC" : "OfflineSAC", std::move(tasks), datasets, config.run, seed, log),
         config_((config.validate(), std::move(config))),
         learner_(this->spec(), this->action_dim(), config_.rlpd, seed) {
-    if (config_.algorithm == OfflineRl::Td3Bc) td3bc_ = std::make_unique<Td3Bc<T>>(learner_, config_.td3bc, derive_seed(seed, 202, 0));
+    if (config_.algorithm == OfflineRl::Td3Bc) td3bc_ = std::make_unique<Td3Bc<T>>(learner_, config_.td3bc, derive_seed(seed, seed_streams::td3bc_noise, 0));
   }
   SequentialOfflineRL(std::vector<ContinualTask>, std::vector<Archive>&&, SequentialOfflineRlConfig, std::uint64_t,
                       std::ostream* = nullptr) = delete;
@@ -478,7 +478,7 @@ class DisCoRL : public OfflineSequence<T> {
     if (k > 0 && !config_.warm_start) new_student();
     std::vector<long long> sizes;
     for (std::size_t i = 0; i <= k; ++i) sizes.push_back(this->datasets()[i].transitions.size());
-    TaskSampler sampler(sizes, config_.sampling, derive_seed(this->seed(), 203, k));
+    TaskSampler sampler(sizes, config_.sampling, derive_seed(this->seed(), seed_streams::offline_distillation_sampler, k));
     r.training_transitions = 0;
     for (long long s : sizes) r.training_transitions += s;
     this->train_loop(config_.steps, r, [&] { return update(sampler); });
@@ -487,7 +487,7 @@ class DisCoRL : public OfflineSequence<T> {
 
  private:
   void new_student() {
-    student_ = std::make_unique<ActorCritic<T>>(this->spec(), this->action_dim(), config_.model, derive_seed(this->seed(), 204, 0));
+    student_ = std::make_unique<ActorCritic<T>>(this->spec(), this->action_dim(), config_.model, derive_seed(this->seed(), seed_streams::offline_student, 0));
     mask_ = student_->store.mask_of(config_.trained_groups);
     adam_ = std::make_unique<Adam<T>>(student_->store, mask_, config_.adam);
   }

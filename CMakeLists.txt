@@ -25,14 +25,32 @@ endif()
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3 REQUIRED)
 
-# The library: header-only, C++17, exported as cider::cider. No architecture flags here.
-add_library(cider INTERFACE)
-add_library(cider::cider ALIAS cider)
-target_compile_features(cider INTERFACE cxx_std_17)
-target_include_directories(cider INTERFACE
+# The library: header-only, C++17, no architecture flags. One target per layer group, each linking
+# the one below (scripts/check_layers.py checks that headers include only downward):
+#   cider::core       detail/ core/ autodiff/ nn/ optim/ routing/ losses/
+#   cider::rl         data/ env/ eval/ algo/ (the learners, archives, reports as numbers)
+#   cider::baselines  baselines/ (Finetune+EWC, TD3+BC, the offline methods)
+#   cider::tools      tools/ (SVG pictures and Markdown from reports), testing/ (task fixtures)
+#   cider::cider      all of them
+add_library(cider_core INTERFACE)
+target_compile_features(cider_core INTERFACE cxx_std_17)
+target_include_directories(cider_core INTERFACE
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(cider INTERFACE Eigen3::Eigen nlohmann_json::nlohmann_json)
+target_link_libraries(cider_core INTERFACE Eigen3::Eigen nlohmann_json::nlohmann_json)
+add_library(cider_rl INTERFACE)
+target_link_libraries(cider_rl INTERFACE cider_core)
+add_library(cider_baselines INTERFACE)
+target_link_libraries(cider_baselines INTERFACE cider_rl)
+add_library(cider_tools INTERFACE)
+target_link_libraries(cider_tools INTERFACE cider_rl)
+add_library(cider INTERFACE)
+target_link_libraries(cider INTERFACE cider_baselines cider_tools)
+foreach(layer core rl baselines tools)
+  add_library(cider::${layer} ALIAS cider_${layer})
+  set_target_properties(cider_${layer} PROPERTIES EXPORT_NAME ${layer})
+endforeach()
+add_library(cider::cider ALIAS cider)
 
 # Flags for the project's own binaries (tests, examples, benchmarks): never part of cider::cider.
 add_library(cider_warnings INTERFACE)
@@ -44,7 +62,7 @@ if(CIDER_NATIVE)
   target_compile_options(cider_local_flags INTERFACE -march=native)
 endif()
 
-install(TARGETS cider EXPORT ciderTargets)
+install(TARGETS cider cider_core cider_rl cider_baselines cider_tools EXPORT ciderTargets)
 install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(EXPORT ciderTargets NAMESPACE cider:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/cider)
 configure_package_config_file(cmake/ciderConfig.cmake.in

@@ -57,3 +57,12 @@ if(Python3_Interpreter_FOUND)
 else()
   message(STATUS "python3 not found: the test snippet:guide_excerpts is not registered")
 endif()
+
+# The include direction between layers (scripts/check_layers.py), and that the check fails on a
+# header that includes upward.
+if(Python3_Interpreter_FOUND)
+  add_test(NAME layers:include_direction COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_layers.py ${PROJECT_SOURCE_DIR}/include/cider)
+  add_test(NAME layers:check_refuses_upward_include
+           COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_layers.py ${CMAKE_CURRENT_SOURCE_DIR}/layer_fixture)
+  set_tests_properties(layers:check_refuses_upward_include PROPERTIES PASS_REGULAR_EXPRESSION "includes cider/algo/rlpd.hpp, a higher layer")
+endif()

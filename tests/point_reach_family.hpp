@@ -2,7 +2,7 @@
 // The small PointReach learner the learning tests share (their tasks are cider::PointReachTasks):
 // 64-wide networks that solve one task in a few hundred env steps.
 
-#include "cider/algo/point_reach_tasks.hpp"
+#include "cider/testing/point_reach_tasks.hpp"
 
 namespace cider::test {
 

@@ -1,9 +1,9 @@
 #include <doctest/doctest.h>
 
-#include "cider/algo/baselines/ewc.hpp"
-#include "cider/algo/baselines/expert_run.hpp"
-#include "cider/algo/baselines/offline.hpp"
-#include "cider/algo/baselines/offline_report.hpp"
+#include "cider/baselines/ewc.hpp"
+#include "cider/baselines/expert_run.hpp"
+#include "cider/baselines/offline.hpp"
+#include "cider/baselines/offline_report.hpp"
 #include "cider/autodiff/grad_check.hpp"
 #include "cider/env/point_reach.hpp"
 #include "point_reach_family.hpp"

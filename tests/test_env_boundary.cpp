@@ -2,7 +2,7 @@
 // like the policy's, before anything reaches the simulator.
 #include <doctest/doctest.h>
 
-#include "cider/env/env.hpp"
+#include "cider/core/env.hpp"
 #include "test_util.hpp"
 
 #include <cmath>

@@ -1,6 +1,7 @@
 #include <doctest/doctest.h>
 
 #include "cider/eval/report.hpp"
+#include "cider/tools/report_figures.hpp"
 #include "test_util.hpp"
 
 #include <fstream>
@@ -234,8 +235,9 @@ TEST_CASE("run report: bad input names the field") {
 TEST_CASE("summary: methods x seeds as a JSON table, Markdown and a figure") {
   // CIDER: two seeds with identical results; Finetune: one seed (spread over evaluation sets).
   const std::vector<RunReport> runs = {make_run("CIDER", 1, 0), make_run("Finetune", 1, 10), make_run("CIDER", 2, 0)};
-  const Summary s = summarize(runs);
-  const json& methods = s.table.at("methods");
+  const json table = summarize(runs);
+  const std::string md = summary_markdown(table);
+  const json& methods = table.at("methods");
   REQUIRE(methods.size() == 2);
   CHECK(methods[0].at("method") == "CIDER");
   CHECK(methods[0].at("runs") == 2);
@@ -249,20 +251,21 @@ TEST_CASE("summary: methods x seeds as a JSON table, Markdown and a figure") {
   CHECK(methods[0].at("final_average").at("ci").at("lower").get<double>() == doctest::Approx(methods[0].at("final_average").at("mean").get<double>()));
   CHECK(methods[1].at("success_matrix").at("mean")[1][0].is_null());
 
-  CHECK(contains(s.markdown, "| Method | Runs | ± over | Stage 1 | Stage 2 | Stage 3 | Final A_T (95% CI) |"));
-  CHECK(contains(s.markdown, "| CIDER | 2 | seeds | 99.0 ± 0.0 |"));  // A_0 = S[0][0] = 0.99 in both seeds
-  CHECK(contains(s.markdown, "| Finetune | 1 | eval sets | 99.0 ± 2.2 | 74.5 ± 1.1 |"));
-  CHECK(contains(s.markdown, "### Finetune: S[i][k] (%), mean ± std over evaluation sets"));
-  CHECK(contains(s.markdown, "| Toothbrush Hanging |  | 100.0 ± 0.0 | 50.0 ± 0.0 |"));
+  CHECK(contains(md, "| Method | Runs | ± over | Stage 1 | Stage 2 | Stage 3 | Final A_T (95% CI) |"));
+  CHECK(contains(md, "| CIDER | 2 | seeds | 99.0 ± 0.0 |"));  // A_0 = S[0][0] = 0.99 in both seeds
+  CHECK(contains(md, "| Finetune | 1 | eval sets | 99.0 ± 2.2 | 74.5 ± 1.1 |"));
+  CHECK(contains(md, "### Finetune: S[i][k] (%), mean ± std over evaluation sets"));
+  CHECK(contains(md, "| Toothbrush Hanging |  | 100.0 ± 0.0 | 50.0 ± 0.0 |"));
 
   TempDir dir("summary-");
-  write_summary(s, dir.path);
+  write_summary(table, dir.path);
   CHECK(dir.entries() == std::set<std::string>{"summary.json", "summary.md", "summary.svg"});
   CHECK(well_formed(dir / "summary.svg"));
   const std::string fig = read_text(dir / "summary.svg");
   CHECK(contains(fig, ">Final average A_T<"));
   CHECK(contains(fig, ">Finetune<"));
-  CHECK(read_json_file(dir / "summary.json") == s.table);
+  CHECK(read_json_file(dir / "summary.json") == table);
+  CHECK(read_text(dir / "summary.md") == md);
 
   RunReport other = make_run("EWC", 1, 0);
   other.task_names[2] = "Something else";
@@ -280,8 +283,8 @@ TEST_CASE("summary: a label names a run apart from its method (ablations)") {
   CHECK(back.label == "CIDER, routing both");
   CHECK(contains(read_text(dir / "success_matrix.svg"), "CIDER, routing both: success matrix"));
 
-  const Summary s = summarize({make_run("CIDER", 1, 0), back, make_run("CIDER", 2, 0)});
-  const json& methods = s.table.at("methods");
+  const json table = summarize({make_run("CIDER", 1, 0), back, make_run("CIDER", 2, 0)});
+  const json& methods = table.at("methods");
   REQUIRE(methods.size() == 2);  // the labelled run is not averaged into the unlabelled CIDER runs
   CHECK(methods[0].at("method") == "CIDER");
   CHECK(methods[0].at("runs") == 2);

@@ -1,9 +1,10 @@
 // User guide, section 12: the baselines as library pieces, on two PointReach tasks.
-#include <cider/algo/baselines/ewc.hpp>
-#include <cider/algo/baselines/expert_run.hpp>
-#include <cider/algo/baselines/offline.hpp>
-#include <cider/algo/baselines/offline_report.hpp>
-#include <cider/algo/point_reach_tasks.hpp>
+#include <cider/baselines/ewc.hpp>
+#include <cider/baselines/expert_run.hpp>
+#include <cider/baselines/offline.hpp>
+#include <cider/baselines/offline_report.hpp>
+#include <cider/tools/report_figures.hpp>
+#include <cider/testing/point_reach_tasks.hpp>
 
 #include <cstdio>
 #include <filesystem>

@@ -1,7 +1,8 @@
 // User guide, section 11: Interactive Distillation over two conflicting PointReach tasks, resumed.
 #include <cider/algo/continual_config_json.hpp>
 #include <cider/algo/continual_report.hpp>
-#include <cider/algo/point_reach_tasks.hpp>
+#include <cider/tools/report_figures.hpp>
+#include <cider/testing/point_reach_tasks.hpp>
 
 #include <cstdio>
 #include <filesystem>

@@ -1,6 +1,6 @@
 // User guide, sections 5-8: parameter groups, target networks, routing, checkpoints and a custom Env.
 // The guide shows each function; main() runs them all.
-#include <cider/nn/params.hpp>
+#include <cider/core/params.hpp>
 
 void params_example() {
   cider::ParamStore<float> store;
@@ -89,7 +89,7 @@ void custom_checkpoint(cider::ParamStore<float>& store, std::int64_t& episodes) 
   restore.commit();                                       // only now does anything change
 }
 
-#include <cider/env/env.hpp>
+#include <cider/core/env.hpp>
 
 #include <cmath>
 #include <optional>

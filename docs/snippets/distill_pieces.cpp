@@ -1,6 +1,8 @@
 // User guide, section 11: the pieces of Interactive Distillation used by hand: archives, the
 // teacher cache, task-balanced sampling and a distillation loss on the student's own stream.
 #include <cider/algo/actor_critic.hpp>
+#include <cider/algo/distillation_step.hpp>
+#include <cider/data/observation_batch.hpp>
 #include <cider/data/teacher_cache.hpp>
 #include <cider/data/task_sampler.hpp>
 #include <cider/env/point_reach.hpp>
@@ -73,39 +75,30 @@ int main() {
   // 3. Task-balanced draws: a task uniformly, then an entry of its archive uniformly.
   TaskSampler sampler({archives[0].transitions.size(), archives[1].transitions.size()}, TaskSampling::Balanced, /*seed=*/5);
 
-  // 4. The distillation stream: its own mask (encoder + actor under "default"), Adam and tape.
+  // 4. The distillation stream: its own mask (encoder + actor under "default") and Adam. Each
+  //    update draws a balanced batch, gathers the states and the teacher's outputs, and steps.
   const GroupMask mask = GradientRouter::preset("default").mask(streams::distill, student.store);
   Adam<float> adam(student.store, mask, AdamConfig{1e-3});
-  Tape<float> tape;
-  const int batch = 128;
-  Matrix<float> state(spec.state_dim, batch), mean(2, batch), log_std(2, batch);
-  std::vector<Matrix<float>> images;  // no cameras in PointReach
+  DistillationStep<float> distill;
   double first = 0, last = 0;
   for (int step = 0; step < 300; ++step) {
-    for (int j = 0; j < batch; ++j) {
-      const TaskSampler::Draw d = sampler.draw();
-      archives[std::size_t(d.task)].transitions.copy_observation_into(state, images, j, d.index);
-      mean.col(j) = cache.tasks()[std::size_t(d.task)].mean.col(d.index);
-      log_std.col(j) = cache.tasks()[std::size_t(d.task)].log_std.col(d.index);
-    }
-    tape.reset(mask);
-    const Var<float> features = student.encoder.forward(tape, student.store, tape.view(state));
-    const GaussianParams<float> p = student.policy.forward(tape, student.store, features);
-    const Var<float> loss = distill_loss(DistillLoss::ReverseKL, p, tape.view(mean), tape.view(log_std));
-    tape.backward(loss);
-    adam.step(student.store);
-    (step == 0 ? first : last) = loss.value()(0, 0);
+    const double loss = distill.update(student, adam, mask, DistillLoss::ReverseKL, sampler, archives, cache.tasks(), /*batch=*/128);
+    (step == 0 ? first : last) = loss;
   }
   std::printf("reverse KL to the teacher: %.4f -> %.4f\n", first, last);
 
-  // The other losses on the last batch (ablations), all 1x1, on a tape of their own and through a
-  // const store (no gradients). The KLs and MSE vanish when the student equals the teacher; NLL,
-  // a negative log-density, does not.
+  // The other losses (ablations) on the first 128 states of archive 0, all 1x1, on a tape of their
+  // own and through a const store (no gradients). The KLs and MSE vanish when the student equals
+  // the teacher; NLL, a negative log-density, does not.
+  ObservationBatch<float> states;
+  states.resize(spec, 128);
+  for (int j = 0; j < 128; ++j) states.set(archives[0].transitions, j, j);
+  const Matrix<float> mean = cache.tasks()[0].mean.leftCols(128), log_std = cache.tasks()[0].log_std.leftCols(128);
   const ParamStore<float>& frozen = student.store;
   Tape<float> probe;
   for (const DistillLoss kind : {DistillLoss::ForwardKL, DistillLoss::NLL, DistillLoss::MSE}) {
     probe.reset();
-    const GaussianParams<float> p = student.policy.forward(probe, frozen, student.encoder.forward(probe, frozen, probe.view(state)));
+    const GaussianParams<float> p = student.policy.forward(probe, frozen, states.features(probe, student.encoder, frozen));
     const Var<float> value = distill_loss(kind, p, probe.view(mean), probe.view(log_std));
     std::printf("%s: %.4f\n", to_string(kind).c_str(), value.value()(0, 0));
   }

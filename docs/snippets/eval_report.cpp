@@ -2,6 +2,7 @@
 #include <cider/env/point_reach.hpp>
 #include <cider/eval/evaluate.hpp>
 #include <cider/eval/report.hpp>
+#include <cider/tools/report_figures.hpp>
 
 #include <cmath>
 #include <cstdio>
@@ -69,9 +70,10 @@ int main() {
   // A report on disk (report.json + 3 SVGs), read back; then two methods side by side.
   write_report(finetune, "report_finetune");
   const RunReport back = read_report("report_finetune");
-  const Summary summary = summarize({cider, back});
+  const json summary = summarize({cider, back});
   write_summary(summary, "summary");  // summary.json, summary.md, summary.svg
-  std::printf("%s", summary.markdown.substr(0, summary.markdown.find("\n###")).c_str());
+  const std::string md = summary_markdown(summary);
+  std::printf("%s", md.substr(0, md.find("\n###")).c_str());
 
   // The pictures one at a time, e.g. for a dashboard.
   svg::write_svg_file("heatmap.svg", svg::success_matrix_heatmap(S, finetune.task_names));
@@ -79,7 +81,7 @@ int main() {
   const bool metrics_ok = near(S.stage_average(1), (0.45 + 0.95) / 2) && near(S.forgetting(0), 0.95 - 0.25) && near(auc, 0.7) &&
                           near(ft, 0.4) && steps_to_threshold(curve, 0.9) == 500 && ci.lower <= S.final_average() &&
                           S.final_average() <= ci.upper;
-  const bool files_ok = back.success.sets(0, 2) == S.sets(0, 2) && summary.table.at("methods").size() == 2 &&
+  const bool files_ok = back.success.sets(0, 2) == S.sets(0, 2) && summary.at("methods").size() == 2 &&
                         fs::exists("report_finetune/success_matrix.svg") && fs::exists("summary/summary.md");
   const bool ok = e.success_rate() == 1.0 && sets.size() == 3 && metrics_ok && files_ok;
   return ok ? 0 : 1;

@@ -1,7 +1,6 @@
 # The six Bullet tasks (issue 5): a static library, a render command, tests and a benchmark.
 # Bullet is used only here; the core library cider::cider never links it.
-find_package(PkgConfig REQUIRED)
-pkg_check_modules(BULLET REQUIRED IMPORTED_TARGET bullet-float64)
+# examples/CMakeLists.txt found Bullet (PkgConfig::BULLET) before adding this directory.
 
 add_library(cider_bullet_tasks STATIC
   src/geometry.cpp

@@ -5,8 +5,8 @@
 // cfg.rlpd, DisCoRL's distillation batch, Adam, loss and task sampling, the evaluation sets.
 
 #include "cider/detail/config_reader.hpp"
-#include "cider/losses/ewc.hpp"
-#include "cider/losses/td3bc.hpp"
+#include "cider/baselines/ewc_penalty.hpp"
+#include "cider/baselines/td3bc.hpp"
 
 // The "ewc" section.
 struct EwcOptions {
@@ -55,12 +55,13 @@ struct BaselineOptions {
 };
 
 // --preset quick: offline budgets that suit 64-wide networks on PointReach, Fisher batches of 128.
+// DisCoRL keeps the paper's 125k distillation steps: on the six Bullet tasks 3000 steps left the
+// student at 49.8% and 125k reach 95.8% (docs/results.md), a few minutes on one core.
 inline BaselineOptions quick_baseline_options() {
   BaselineOptions o;
   o.ewc.fisher.batch = 128;
   o.offline.bc_steps = 2000;
   o.offline.rl_steps = 2000;
-  o.offline.discorl_steps = 3000;
   return o;
 }
 

@@ -13,8 +13,9 @@
 // --print-config). Progress goes to stderr; after every stage of an online method the learner,
 // archives and progress are saved under --out, and re-running the same command resumes after the
 // last completed stage (offline runs start over).
-#include "cider/algo/baselines/ewc.hpp"
-#include "cider/algo/baselines/offline_report.hpp"
+#include "cider/baselines/ewc.hpp"
+#include "cider/baselines/offline_report.hpp"
+#include "cider/tools/report_figures.hpp"
 #include "cider/algo/continual_config_json.hpp"
 #include "offline_runs.hpp"
 #include "suites.hpp"
@@ -174,9 +175,9 @@ int main(int argc, char** argv) {
     if (*summary) {
       std::vector<RunReport> reports;
       for (const std::string& in : inputs) reports.push_back(read_report(in));
-      const Summary s = summarize(reports);
-      write_summary(s, summary_out);
-      std::cout << s.markdown << "\nwritten: " << summary_out << "/summary.{md,json,svg}\n";
+      const json table = summarize(reports);
+      write_summary(table, summary_out);
+      std::cout << summary_markdown(table) << "\nwritten: " << summary_out << "/summary.{md,json,svg}\n";
       return 0;
     }
 

@@ -5,7 +5,7 @@
 // transitions and expert policy (baselines/expert_run.hpp).
 
 #include "baseline_options.hpp"
-#include "cider/algo/baselines/expert_run.hpp"
+#include "cider/baselines/expert_run.hpp"
 #include "cider/eval/report.hpp"
 
 #include <filesystem>

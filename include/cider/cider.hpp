@@ -1,7 +1,22 @@
 #pragma once
-// Umbrella header: everything in the core library (no simulator).
+// Umbrella header: the library's layers, from the core types to the continual learner (no
+// simulator, no baselines, no pictures). The layers, each including only those below it (checked
+// by scripts/check_layers.py):
+//   detail/, version.hpp   internal helpers (files, JSON, config fields, seeds)
+//   core/                  Matrix, ParamStore, the environment interface
+//   autodiff/              the tape, operations, GEMM
+//   nn/ optim/ routing/    modules; Adam and Polyak; gradient routing
+//   losses/                losses as functions of variables
+//   data/                  .npy, checkpoints, replay buffers, archives, the teacher cache, samplers
+//   env/ eval/             a reference environment; evaluation, metrics, run reports (numbers)
+//   algo/                  the actor-critic, RLPD, the online trainer, Interactive Distillation
+// Above them, included on their own: baselines/ (Finetune+EWC, TD3+BC, offline methods), tools/
+// (SVG pictures and Markdown from reports) and testing/ (ready task sequences for tests).
 
 #include "cider/version.hpp"
+
+#include "cider/core/env.hpp"
+#include "cider/core/params.hpp"
 
 #include "cider/autodiff/fused.hpp"
 #include "cider/autodiff/gemm.hpp"
@@ -15,7 +30,6 @@
 #include "cider/nn/layer_norm.hpp"
 #include "cider/nn/linear.hpp"
 #include "cider/nn/mlp.hpp"
-#include "cider/nn/params.hpp"
 #include "cider/nn/policy_runner.hpp"
 #include "cider/nn/spatial_embedding.hpp"
 
@@ -27,8 +41,6 @@
 
 #include "cider/losses/bc.hpp"
 #include "cider/losses/distill.hpp"
-#include "cider/losses/ewc.hpp"
-#include "cider/losses/td3bc.hpp"
 
 #include "cider/data/archive_store.hpp"
 #include "cider/data/augment.hpp"
@@ -38,23 +50,16 @@
 #include "cider/data/task_sampler.hpp"
 #include "cider/data/teacher_cache.hpp"
 
+#include "cider/env/point_reach.hpp"
+
+#include "cider/eval/evaluate.hpp"
+#include "cider/eval/metrics.hpp"
+#include "cider/eval/report.hpp"
+
 #include "cider/algo/actor_critic.hpp"
-#include "cider/algo/baselines/ewc.hpp"
-#include "cider/algo/baselines/expert_run.hpp"
-#include "cider/algo/baselines/offline.hpp"
-#include "cider/algo/baselines/offline_report.hpp"
 #include "cider/algo/config_json.hpp"
 #include "cider/algo/continual_config_json.hpp"
 #include "cider/algo/continual_report.hpp"
 #include "cider/algo/interactive_distillation.hpp"
 #include "cider/algo/online_trainer.hpp"
-#include "cider/algo/point_reach_tasks.hpp"
 #include "cider/algo/rlpd.hpp"
-
-#include "cider/eval/evaluate.hpp"
-#include "cider/eval/metrics.hpp"
-#include "cider/eval/report.hpp"
-#include "cider/eval/svg.hpp"
-
-#include "cider/env/env.hpp"
-#include "cider/env/point_reach.hpp"

@@ -1,9 +1,10 @@
 #include "cider_bullet/render_svg.hpp"
 
+#include <cider/tools/svg.hpp>
+
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <sstream>
 #include <stdexcept>
 
 namespace cider_bullet {
@@ -69,13 +70,8 @@ std::string render_svg(const std::string& title, const std::vector<SvgLayer>& la
   const double scale = panel / span, image_panel = 150;
   const double width = 2 * (panel + pad) + image_panel + 60 + 2 * pad;
   const double height = std::max(panel + 90, 40 + depth_images.size() * (image_panel + 30) + 20 * layers.size() + 20);
-  std::ostringstream s;
-  s.setf(std::ios::fixed);
-  s.precision(2);
-  s << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << width << "\" height=\"" << height << "\" viewBox=\"0 0 "
-    << width << ' ' << height << "\" font-family=\"sans-serif\" font-size=\"12\">\n"
-    << "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
-    << "<text x=\"" << pad << "\" y=\"18\" font-size=\"15\">" << title << "</text>\n";
+  cider::svg::Canvas s(width, height);
+  s.text(pad, 18, title, 15);
   for (std::size_t vi = 0; vi < views.size(); ++vi) {
     const View& v = views[vi];
     const double ox = pad + vi * (panel + pad), oy = 40;
@@ -83,10 +79,9 @@ std::string render_svg(const std::string& title, const std::vector<SvgLayer>& la
     auto map = [&](const Vec3& p) {
       return P2(ox + panel / 2 + (p[v.u] - mid[v.u]) * scale, oy + panel / 2 - (p[v.v] - mid[v.v]) * scale);
     };
-    s << "<rect x=\"" << ox << "\" y=\"" << oy << "\" width=\"" << panel << "\" height=\"" << panel
-      << "\" fill=\"none\" stroke=\"#ccc\"/>\n<text x=\"" << ox << "\" y=\"" << oy + panel + 15 << "\">" << v.name
-      << ", scale bar 5 cm</text>\n<line x1=\"" << ox + 5 << "\" y1=\"" << oy + panel - 8 << "\" x2=\"" << ox + 5 + 0.05 * scale
-      << "\" y2=\"" << oy + panel - 8 << "\" stroke=\"black\" stroke-width=\"2\"/>\n";
+    s.rect(ox, oy, panel, panel, "none", "stroke=\"#ccc\"");
+    s.text(ox, oy + panel + 15, v.name + ", scale bar 5 cm", 12);
+    s.line(ox + 5, oy + panel - 8, ox + 5 + 0.05 * scale, oy + panel - 8, "black", 2);
     struct Item {
       double key;
       std::vector<P2> poly;
@@ -105,10 +100,9 @@ std::string render_svg(const std::string& title, const std::vector<SvgLayer>& la
       }
     std::stable_sort(items.begin(), items.end(), [](const Item& a, const Item& b) { return a.key < b.key; });
     for (const Item& it : items) {
-      s << "<polygon points=\"";
-      for (const P2& p : it.poly) s << p.x() << ',' << p.y() << ' ';
-      s << "\" fill=\"" << it.layer->fill << "\" fill-opacity=\"" << it.layer->opacity
-        << "\" stroke=\"#333\" stroke-width=\"0.5\"/>\n";
+      std::vector<std::pair<double, double>> points;
+      for (const P2& p : it.poly) points.emplace_back(p.x(), p.y());
+      s.polygon(points, it.layer->fill, "fill-opacity=\"" + std::to_string(it.layer->opacity) + "\" stroke=\"#333\" stroke-width=\"0.5\"");
     }
   }
   const double ix = pad + 2 * (panel + pad);
@@ -118,23 +112,20 @@ std::string render_svg(const std::string& title, const std::vector<SvgLayer>& la
     const double cell = image_panel / std::max(depth.width, depth.height);
     for (int r = 0; r < depth.height; ++r)
       for (int c = 0; c < depth.width; ++c) {
-        const int g = depth.pixels[r * depth.width + c];
-        s << "<rect x=\"" << ix + c * cell << "\" y=\"" << iy + r * cell << "\" width=\"" << cell + 0.05
-          << "\" height=\"" << cell + 0.05 << "\" fill=\"rgb(" << g << ',' << g << ',' << g << ")\"/>\n";
+        const std::string g = std::to_string(int(depth.pixels[r * depth.width + c]));
+        s.rect(ix + c * cell, iy + r * cell, cell + 0.05, cell + 0.05, "rgb(" + g + ',' + g + ',' + g + ")");
       }
-    s << "<text x=\"" << ix << "\" y=\"" << iy + depth.height * cell + 14 << "\">" << depth.label << "</text>\n";
+    s.text(ix, iy + depth.height * cell + 14, depth.label, 12);
     iy += depth.height * cell + 30;
   }
   double ly = iy + 10;
   for (const SvgLayer& l : layers) {
     if (l.label.empty()) continue;
-    s << "<rect x=\"" << ix << "\" y=\"" << ly - 10 << "\" width=\"12\" height=\"12\" fill=\"" << l.fill
-      << "\" fill-opacity=\"" << l.opacity << "\" stroke=\"#333\"/><text x=\"" << ix + 18 << "\" y=\"" << ly << "\">"
-      << l.label << "</text>\n";
+    s.rect(ix, ly - 10, 12, 12, l.fill, "fill-opacity=\"" + std::to_string(l.opacity) + "\" stroke=\"#333\"");
+    s.text(ix + 18, ly, l.label, 12);
     ly += 18;
   }
-  s << "</svg>\n";
-  return s.str();
+  return s.document();
 }
 
 }  // namespace cider_bullet

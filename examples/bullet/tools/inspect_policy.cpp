@@ -17,7 +17,7 @@
 #include "cider_bullet/scripted_operator.hpp"
 #include "cider_bullet/tasks.hpp"
 
-#include <cider/algo/baselines/offline.hpp>
+#include <cider/baselines/offline.hpp>
 #include <cider/algo/config_json.hpp>
 
 #include <cstdio>

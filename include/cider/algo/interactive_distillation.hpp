@@ -15,6 +15,7 @@
 // progress are saved under run_dir; run() resumes after the last completed stage.
 
 #include "cider/algo/config_json.hpp"
+#include "cider/algo/distillation_step.hpp"
 #include "cider/algo/online_trainer.hpp"
 #include "cider/data/archive_store.hpp"
 #include "cider/data/task_sampler.hpp"
@@ -127,26 +128,8 @@ class InteractiveDistillation {
 
   // One distillation update on a balanced batch of cached teacher outputs; returns the loss.
   double distill_update() {
-    const Eigen::Index n = config_.distill_batch;
-    const ObservationSpec spec = tasks_[0].env->observation_spec();
-    state_.resize(spec.state_dim, n);
-    images_.resize(spec.cameras.size());
-    for (std::size_t c = 0; c < images_.size(); ++c) images_[c].resize(spec.cameras[c].pixels(), n);
-    teacher_mean_.resize(learner_->model().action_dim(), n);
-    teacher_log_std_.resize(learner_->model().action_dim(), n);
-    for (Eigen::Index j = 0; j < n; ++j) {
-      const TaskSampler::Draw d = sampler_->draw();
-      archives_[std::size_t(d.task)].transitions.copy_observation_into(state_, images_, j, d.index);
-      teacher_mean_.col(j) = cache_.tasks()[std::size_t(d.task)].mean.col(d.index);
-      teacher_log_std_.col(j) = cache_.tasks()[std::size_t(d.task)].log_std.col(d.index);
-    }
-    ActorCritic<T>& m = learner_->model();
-    tape_.reset(distill_mask_);
-    const Var<T> z = m.encoder.forward(tape_, m.store, view(state_), tape_.views(images_, image_vars_));
-    const Var<T> loss = distill_loss(config_.loss, m.policy.forward(tape_, m.store, z), view(teacher_mean_), view(teacher_log_std_));
-    tape_.backward(loss);
-    distill_adam_->step(m.store);
-    return double(loss.value()(0, 0));
+    return distill_step_.update(learner_->model(), *distill_adam_, distill_mask_, config_.loss, *sampler_, archives_.archives(),
+                                cache_.tasks(), config_.distill_batch);
   }
 
   void set_hooks(StageHooks<T> hooks) { hooks_ = std::move(hooks); }
@@ -172,7 +155,6 @@ class InteractiveDistillation {
     const ContinualTask& t = tasks_[0];
     return std::make_unique<Rlpd<T>>(t.env->observation_spec(), t.env->action_dim(), config_.rlpd, seed);
   }
-  Var<T> view(const Matrix<T>& m) { return tape_.view(m); }
 
   void run_stage(std::size_t k) {
     const auto start = std::chrono::steady_clock::now();
@@ -341,10 +323,7 @@ class InteractiveDistillation {
   std::unique_ptr<TaskSampler> sampler_;
   GroupMask distill_mask_;
   std::unique_ptr<Adam<T>> distill_adam_;
-  Tape<T> tape_;
-  Matrix<T> state_, teacher_mean_, teacher_log_std_;
-  std::vector<Matrix<T>> images_;
-  std::vector<Var<T>> image_vars_;
+  DistillationStep<T> distill_step_;
   std::vector<StageResult> results_;
   StageHooks<T> hooks_;
 };

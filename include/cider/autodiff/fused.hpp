@@ -182,11 +182,9 @@ SquashedSample<T> squashed_gaussian_sample(Var<T> mu, Var<T> log_std, Var<T> eps
   Node<T>& lp = t.push(1, mu.cols(), &fused_detail::squash_log_prob_bw<T>, {mu.id, log_std.id, eps.id, action_id});
   const auto e = t.value(eps).array();
   const auto u = t.value(mu).array() + t.node(action_id).aux.array();
-  const T log2 = T(0.69314718055994530942);
   // Elementwise into a buffer, then summed: a column sum of the expression itself evaluates it
   // about 7x slower (short columns).
-  lp.aux = T(-0.5) * e.square() - t.value(log_std).array() - fused_detail::half_log_two_pi<T>() -
-           T(2) * (log2 - u - ops_detail::softplus(T(-2) * u));
+  lp.aux = T(-0.5) * e.square() - t.value(log_std).array() - fused_detail::half_log_two_pi<T>() - ops_detail::tanh_log_det(u);
   t.out(lp) = lp.aux.colwise().sum();
   return {{&t, action_id}, {&t, lp.id}};
 }

@@ -27,6 +27,13 @@ auto softplus(const Eigen::ArrayBase<Derived>& x) {
   using S = typename Derived::Scalar;
   return x.cwiseMax(S(0)) + (-x.abs()).exp().log1p();
 }
+// log(1 - tanh(u)^2), the log-Jacobian of the tanh squashing, coefficient-wise and stable for
+// large |u|: 2 (log 2 - u - softplus(-2u)).
+template <class Derived>
+auto tanh_log_det(const Eigen::ArrayBase<Derived>& u) {
+  using S = typename Derived::Scalar;
+  return S(2) * (S(0.69314718055994530942) - u - softplus(S(-2) * u));
+}
 template <class Derived>
 auto sigmoid(const Eigen::ArrayBase<Derived>& x) {
   using S = typename Derived::Scalar;

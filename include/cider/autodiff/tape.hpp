@@ -8,7 +8,7 @@
 // constant for this tape. One tape per loss stream; tapes are not shared between threads.
 
 #include "cider/autodiff/gemm.hpp"
-#include "cider/nn/params.hpp"
+#include "cider/core/params.hpp"
 
 #include <Eigen/Core>
 

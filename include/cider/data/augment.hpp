@@ -3,7 +3,7 @@
 // padded by `pad` pixels with edge replication and cropped back to H x W at a random offset,
 // the same offset for all channels of a sample. Applied inside the update, per sample.
 
-#include "cider/nn/params.hpp"
+#include "cider/core/params.hpp"
 
 #include <algorithm>
 #include <random>

@@ -13,9 +13,11 @@
 // can go in "meta" or in 0-d int64 tensors.
 
 #include "cider/data/npy.hpp"
+#include "cider/detail/atomic_directory.hpp"
 #include "cider/detail/fs.hpp"
+#include "cider/detail/hash.hpp"
 #include "cider/detail/json.hpp"
-#include "cider/nn/params.hpp"
+#include "cider/core/params.hpp"
 #include "cider/optim/adam.hpp"
 #include "cider/version.hpp"
 
@@ -50,26 +52,6 @@ inline constexpr int kCheckpointSchemaVersion = 1;
 
 namespace detail {
 
-class Fnv1a64 {
- public:
-  Fnv1a64& update(const void* data, std::size_t n) {
-    const auto* p = static_cast<const unsigned char*>(data);
-    for (std::size_t i = 0; i < n; ++i) hash_ = (hash_ ^ p[i]) * 0x100000001b3ULL;
-    return *this;
-  }
-  Fnv1a64& update(std::string_view s) { return update(s.data(), s.size()); }
-  std::uint64_t value() const { return hash_; }
-
- private:
-  std::uint64_t hash_ = 0xcbf29ce484222325ULL;
-};
-
-inline std::string checksum_string(std::uint64_t hash) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "fnv1a64:%016llx", static_cast<unsigned long long>(hash));
-  return buf;
-}
-
 inline void validate_tensor_name(const std::string& name) {
   const auto bad = [&](const std::string& why) {
     throw CheckpointError("checkpoint tensor name '" + name + "' is invalid: " + why);
@@ -95,41 +77,6 @@ inline std::string tensor_file_name(const std::string& name, std::set<std::strin
     for (char& c : key) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
     if (taken.insert(key).second) return file;
   }
-}
-
-inline bool is_checkpoint_or_empty_directory(const std::filesystem::path& dir) {
-  return std::filesystem::exists(dir / "manifest.json") || std::filesystem::is_empty(dir);
-}
-
-// Moves the complete directory `staged` to `target`, swapping out an existing target with one
-// renameat2(RENAME_EXCHANGE), or, where that is unsupported, renaming it to a sibling first.
-inline void move_directory_into_place(const std::filesystem::path& staged, const std::filesystem::path& target) {
-  const std::filesystem::path parent = target.parent_path();
-  std::error_code ignored;
-  if (!std::filesystem::exists(target)) {
-    if (std::rename(staged.c_str(), target.c_str()) != 0)
-      throw_os_error("cannot rename '" + staged.string() + "' to", target, errno);
-    fsync_directory(parent);
-    return;
-  }
-#if defined(__linux__) && defined(RENAME_EXCHANGE) && !defined(CIDER_NO_RENAME_EXCHANGE)
-  if (::renameat2(AT_FDCWD, staged.c_str(), AT_FDCWD, target.c_str(), RENAME_EXCHANGE) == 0) {
-    fsync_directory(parent);
-    std::filesystem::remove_all(staged, ignored);  // now the old checkpoint
-    return;
-  }
-  if (errno != EINVAL && errno != ENOSYS && errno != ENOTSUP)
-    throw_os_error("cannot exchange '" + staged.string() + "' with", target, errno);
-#endif
-  const std::filesystem::path old = parent / ("." + target.filename().string() + ".old-" + unique_suffix());
-  if (std::rename(target.c_str(), old.c_str()) != 0) throw_os_error("cannot move aside", target, errno);
-  if (std::rename(staged.c_str(), target.c_str()) != 0) {
-    const int err = errno;
-    std::rename(old.c_str(), target.c_str());
-    throw_os_error("cannot rename '" + staged.string() + "' to", target, err);
-  }
-  fsync_directory(parent);
-  std::filesystem::remove_all(old, ignored);
 }
 
 }  // namespace detail

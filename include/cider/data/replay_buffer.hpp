@@ -4,8 +4,8 @@
 // terminated and truncated are kept apart (only termination stops the bootstrap). Sampling fills
 // columns of a Batch (features x batch, images scaled to [0, 1]).
 
-#include "cider/env/env.hpp"
-#include "cider/nn/params.hpp"
+#include "cider/core/env.hpp"
+#include "cider/core/params.hpp"
 
 #include <algorithm>
 #include <cmath>

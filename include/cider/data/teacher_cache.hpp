@@ -11,6 +11,7 @@
 #include "cider/autodiff/fused.hpp"
 #include "cider/autodiff/tape.hpp"
 #include "cider/data/archive_store.hpp"
+#include "cider/data/observation_batch.hpp"
 #include "cider/nn/encoder.hpp"
 #include "cider/nn/gaussian_policy.hpp"
 
@@ -43,7 +44,7 @@ class TeacherCache {
     hash_ = hash;
     for (const Archive& a : archives) {
       Task task{Matrix<T>(policy.action_dim(), a.transitions.size()), Matrix<T>(policy.action_dim(), a.transitions.size())};
-      for_each_chunk(encoder, policy, store, a.transitions, chunk, [&](Tape<T>&, const GaussianParams<T>& p, Eigen::Index start) {
+      for_each_chunk(encoder, policy, store, a.transitions, chunk, batch_, [&](Tape<T>&, const GaussianParams<T>& p, Eigen::Index start) {
         task.mean.middleCols(start, p.mean.cols()) = p.mean.value();
         task.log_std.middleCols(start, p.mean.cols()) = p.log_std.value();
       });
@@ -64,7 +65,7 @@ class TeacherCache {
           teacher.log_std.rows() != teacher.mean.rows() || teacher.log_std.cols() != teacher.mean.cols())
         throw std::invalid_argument("TeacherCache::drift: archive " + std::to_string(i) + " or the policy differs in size from the cache's");
       double sum = 0;
-      for_each_chunk(encoder, policy, store, archives[i].transitions, chunk, [&](Tape<T>& tape, const GaussianParams<T>& p, Eigen::Index start) {
+      for_each_chunk(encoder, policy, store, archives[i].transitions, chunk, batch_, [&](Tape<T>& tape, const GaussianParams<T>& p, Eigen::Index start) {
         const Eigen::Index n = p.mean.cols(), d = p.mean.rows();
         const Var<T> k = gaussian_kl(p.mean, p.log_std, tape.view(teacher.mean.data() + start * d, d, n),
                                      tape.view(teacher.log_std.data() + start * d, d, n));
@@ -119,28 +120,9 @@ class TeacherCache {
   std::uint64_t hash() const { return hash_; }
 
  private:
-  // Runs encoder + policy over a buffer's observations in chunks: f(tape, outputs, first column).
-  template <class F>
-  void for_each_chunk(const Encoder<T>& encoder, const GaussianPolicy<T>& policy, const ParamStore<T>& store, const ReplayBuffer& buf,
-                      Eigen::Index chunk, F&& f) {
-    Tape<T> tape;
-    for (Eigen::Index start = 0; start < buf.size(); start += chunk) {
-      const Eigen::Index n = std::min(chunk, buf.size() - start);
-      state_.resize(buf.spec().state_dim, n);
-      images_.resize(buf.spec().cameras.size());
-      for (std::size_t c = 0; c < images_.size(); ++c) images_[c].resize(buf.spec().cameras[c].pixels(), n);
-      for (Eigen::Index j = 0; j < n; ++j) buf.copy_observation_into(state_, images_, j, start + j);
-      tape.reset();
-      std::vector<Var<T>> image_vars;
-      for (const Matrix<T>& m : images_) image_vars.push_back(tape.view(m.data(), m.rows(), m.cols()));
-      f(tape, policy.forward(tape, store, encoder.forward(tape, store, tape.view(state_.data(), state_.rows(), n), image_vars)), start);
-    }
-  }
-
   std::vector<Task> tasks_;
   std::uint64_t hash_ = 0;
-  Matrix<T> state_;
-  std::vector<Matrix<T>> images_;
+  ObservationBatch<T> batch_;
 };
 
 }  // namespace cider

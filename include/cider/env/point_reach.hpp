@@ -9,7 +9,7 @@
 // observation layout but demand different motions for similar observations, so a network trained
 // on one task overwrites the others unless something preserves them.
 
-#include "cider/env/env.hpp"
+#include "cider/core/env.hpp"
 
 #include <cmath>
 #include <optional>

@@ -3,7 +3,7 @@
 // detached for the evaluation and restored afterwards).
 
 #include "cider/detail/seed.hpp"
-#include "cider/env/env.hpp"
+#include "cider/core/env.hpp"
 
 #include <vector>
 

@@ -1,12 +1,12 @@
 #pragma once
-// The report of one continual run (report.json plus SVG pictures) and the summary of several
-// runs (methods x seeds): a JSON table, a Markdown table in the style of the paper's "Success
-// rates with STD" table, and a figure. Derived metrics (A_k, forgetting, LIBERO, forward
+// The report of one continual run (report.json) and the summary of several runs (methods x
+// seeds) as a JSON table: the numbers only. Pictures and Markdown are drawn from them in the tools
+// layer (cider/tools/report_figures.hpp). Derived metrics (A_k, forgetting, LIBERO, forward
 // transfer) are written for readers but recomputed, not read back, when a report is loaded.
 
 #include "cider/detail/json.hpp"
 #include "cider/eval/metrics.hpp"
-#include "cider/eval/svg.hpp"
+#include "cider/detail/fs.hpp"
 #include "cider/version.hpp"
 
 #include <cmath>
@@ -302,59 +302,10 @@ inline RunReport run_report_from_json(const json& j, const std::string& where = 
   return r;
 }
 
-// The run's pictures: the success-matrix heatmap, its A_k curve (± std over evaluation sets) and
-// the stage learning curves (with dashed single-task references when present).
-inline std::string success_matrix_svg(const RunReport& r) {
-  svg::HeatmapOptions o;
-  o.title = (r.name().empty() ? std::string("Success matrix") : r.name() + ": success matrix");
-  return svg::success_matrix_heatmap(r.success, r.task_names, o);
-}
-
-inline std::string stage_average_svg(const RunReport& r) {
-  svg::Series s;
-  s.name = r.name();
-  for (int k = 0; k < r.success.completed_stages(); ++k) {
-    s.y.push_back(r.success.stage_average(k));
-    s.y_std.push_back(r.success.stage_average_std(k));
-  }
-  return svg::stage_average_chart({s}, r.name() + ": average success over seen tasks");
-}
-
-// Without reference curves one chart of every stage's curve; with them one panel per task
-// (three per row) comparing the stage's curve with the single-task reference (the paper's Fig. 4).
-inline std::string learning_curves_svg(const RunReport& r) {
-  const std::string x_label = "Environment steps in the stage";
-  const auto stage_series = [&](std::size_t k, const std::string& name) {
-    const LearningCurve& c = r.stages[k].curve;
-    return svg::Series{name, c.steps, c.success, {}, int(k), false};
-  };
-  if (r.reference_curves.empty()) {
-    std::vector<svg::Series> series;
-    for (std::size_t k = 0; k < r.stages.size(); ++k) series.push_back(stage_series(k, "Stage " + std::to_string(k + 1) + ": " + r.task_names[k]));
-    return svg::learning_curves_chart(series, r.name() + ": learning curves", x_label);
-  }
-  std::vector<std::string> panels;
-  for (std::size_t k = 0; k < r.stages.size(); ++k) {
-    const LearningCurve& ref = r.reference_curves[k];
-    svg::ChartOptions o;
-    o.title = "Stage " + std::to_string(k + 1) + ": " + r.task_names[k];
-    o.x_label = x_label;
-    o.width = 440;
-    o.height = 330;
-    o.legend_below = true;
-    panels.push_back(svg::line_chart({stage_series(k, r.name()), {"Single-task (from scratch)", ref.steps, ref.success, {}, 6, true}}, o));
-  }
-  return svg::arrange(panels, 3, r.name() + ": learning curves against single-task references");
-}
-
-// Writes dir/report.json, dir/success_matrix.svg, dir/stage_average.svg and
-// dir/learning_curves.svg (each atomically); creates dir if needed.
-inline void write_report(const RunReport& r, const std::filesystem::path& dir) {
+// Writes dir/report.json atomically; creates dir if needed.
+inline void write_report_json(const RunReport& r, const std::filesystem::path& dir) {
   const json j = to_json(r);
   std::filesystem::create_directories(dir);
-  svg::write_svg_file(dir / "success_matrix.svg", success_matrix_svg(r));
-  svg::write_svg_file(dir / "stage_average.svg", stage_average_svg(r));
-  svg::write_svg_file(dir / "learning_curves.svg", learning_curves_svg(r));
   write_json_file(dir / "report.json", j);
 }
 
@@ -363,13 +314,6 @@ inline RunReport read_report(const std::filesystem::path& path) {
   const std::filesystem::path file = std::filesystem::is_directory(path) ? path / "report.json" : path;
   return run_report_from_json(read_json_file(file), file.string());
 }
-
-// Several runs side by side.
-struct Summary {
-  json table;
-  std::string markdown;
-  std::string figure_svg;  // final success per task and A_T per method (bars), A_k per method (lines)
-};
 
 namespace detail {
 
@@ -390,34 +334,16 @@ MeanStd spread_of(const std::vector<const RunReport*>& runs, PerRun&& per_run, P
   return {mean_of(v), std_of(v)};
 }
 
-inline std::string pct(double rate) {
-  std::ostringstream s;
-  s.setf(std::ios::fixed);
-  s.precision(1);
-  s << rate * 100;
-  return s.str();
-}
-
-inline std::string pm(const MeanStd& m) {
-  return std::isnan(m.mean) ? "–" : pct(m.mean) + " ± " + pct(m.std);
-}
-
-// `text` safe inside a Markdown table cell.
-inline std::string md_cell(const std::string& text) {
-  std::string out;
-  for (char c : text) out += c == '|' ? std::string("\\|") : std::string(1, c == '\n' ? ' ' : c);
-  return out;
-}
-
 inline json mean_std_json(const MeanStd& m) { return {{"mean", number_or_null(m.mean)}, {"std", number_or_null(m.std)}}; }
 
 }  // namespace detail
 
-// Summarises runs grouped by name() (label, else method; in order of first appearance); all runs must share the
+// Summarises runs grouped by name() (label, else method; in order of first appearance) as a JSON
+// table (cider/tools/report_figures.hpp draws it as Markdown and SVG); all runs must share the
 // task sequence. Spreads are std over seeds for methods with several runs, else over the
 // evaluation sets of the single run (the paper's table); `spread` in the table says which.
 // The final average's interval is a percentile bootstrap over the same values.
-inline Summary summarize(const std::vector<RunReport>& runs, const BootstrapOptions& bootstrap = {}) {
+inline json summarize(const std::vector<RunReport>& runs, const BootstrapOptions& bootstrap = {}) {
   using detail::MeanStd;
   if (runs.empty()) throw std::invalid_argument("summarize: runs is empty");
   for (std::size_t n = 0; n < runs.size(); ++n) {
@@ -435,15 +361,7 @@ inline Summary summarize(const std::vector<RunReport>& runs, const BootstrapOpti
   const std::vector<std::string>& tasks = runs[0].task_names;
   const int T = int(tasks.size());
 
-  json table = {{"tasks", tasks}, {"methods", json::array()}};
-  std::ostringstream md, md_matrices;
-  md << "| Method | Runs | ± over |";
-  for (int k = 0; k < T; ++k) md << " Stage " << k + 1 << " |";
-  md << " Final A_T (" << int(std::lround(bootstrap.level * 100)) << "% CI) |\n|---|---|---|";
-  for (int k = 0; k <= T; ++k) md << "---|";
-  md << "\n";
-  std::vector<svg::Series> curves;
-  std::vector<svg::BarSeries> bars;
+  json table = {{"tasks", tasks}, {"ci_level", bootstrap.level}, {"methods", json::array()}};
 
   for (const std::string& method : methods) {
     const std::vector<const RunReport*>& rs = by_method[method];
@@ -476,7 +394,6 @@ inline Summary summarize(const std::vector<RunReport>& runs, const BootstrapOpti
       s_mean.push_back(mrow), s_std.push_back(drow);
     }
     json final_json = nullptr;
-    std::string final_md = "–";
     if (done == T) {
       std::vector<double> finals;
       if (rs.size() == 1) finals = rs[0]->success.stage_average_sets(T - 1);
@@ -485,7 +402,6 @@ inline Summary summarize(const std::vector<RunReport>& runs, const BootstrapOpti
       const ConfidenceInterval ci = bootstrap_mean_ci(finals, bootstrap);
       final_json = detail::mean_std_json(a[std::size_t(T - 1)]);
       final_json["ci"] = detail::interval_to_json(ci);
-      final_md = detail::pm(a[std::size_t(T - 1)]) + " [" + detail::pct(ci.lower) + ", " + detail::pct(ci.upper) + "]";
     }
     json a_json = {{"mean", json::array()}, {"std", json::array()}};
     for (int k = 0; k < done; ++k) {
@@ -500,61 +416,8 @@ inline Summary summarize(const std::vector<RunReport>& runs, const BootstrapOpti
                                 {"stage_average", a_json},
                                 {"final_average", final_json},
                                 {"success_matrix", {{"mean", s_mean}, {"std", s_std}}}});
-
-    md << "| " << detail::md_cell(method) << " | " << rs.size() << " | " << (rs.size() > 1 ? "seeds" : "eval sets") << " |";
-    for (int k = 0; k < T; ++k) md << " " << detail::pm(a[std::size_t(k)]) << " |";
-    md << " " << final_md << " |\n";
-
-    md_matrices << "\n### " << detail::md_cell(method) << ": S[i][k] (%), mean ± std over " << (rs.size() > 1 ? "seeds" : "evaluation sets") << "\n\n| Task |";
-    for (int k = 0; k < T; ++k) md_matrices << " Stage " << k + 1 << " |";
-    md_matrices << "\n|---|";
-    for (int k = 0; k < T; ++k) md_matrices << "---|";
-    md_matrices << "\n";
-    for (int i = 0; i < T; ++i) {
-      md_matrices << "| " << detail::md_cell(tasks[std::size_t(i)]) << " |";
-      for (int k = 0; k < T; ++k) md_matrices << " " << (i > k ? std::string("") : detail::pm(s[std::size_t(i)][std::size_t(k)])) << " |";
-      md_matrices << "\n";
-    }
-    md_matrices << "| **A_k** |";
-    for (int k = 0; k < T; ++k) md_matrices << " " << detail::pm(a[std::size_t(k)]) << " |";
-    md_matrices << "\n";
-
-    svg::Series line{method, {}, {}, {}, -1, false};
-    for (int k = 0; k < done; ++k) {
-      line.x.push_back(k + 1);
-      line.y.push_back(a[std::size_t(k)].mean);
-      line.y_std.push_back(a[std::size_t(k)].std);
-    }
-    curves.push_back(line);
-    svg::BarSeries bar{method, {}, {}};
-    for (int i = 0; i < T; ++i) {
-      bar.mean.push_back(s[std::size_t(i)][std::size_t(T - 1)].mean);
-      bar.std.push_back(s[std::size_t(i)][std::size_t(T - 1)].std);
-    }
-    bar.mean.push_back(a[std::size_t(T - 1)].mean);
-    bar.std.push_back(a[std::size_t(T - 1)].std);
-    bars.push_back(bar);
   }
-
-  Summary out;
-  out.table = table;
-  out.markdown = "## Average success over seen tasks A_k (%), mean ± std\n\n" + md.str() + md_matrices.str();
-  std::vector<std::string> groups = tasks;
-  groups.push_back("Final average A_T");
-  svg::ChartOptions bar_options;
-  bar_options.title = "Success after the last stage";
-  bar_options.x_label = "Task";
-  out.figure_svg = svg::side_by_side({svg::grouped_bar_chart(groups, bars, bar_options), svg::stage_average_chart(curves)},
-                                     "Methods compared (mean ± std)");
-  return out;
-}
-
-// Writes dir/summary.json, dir/summary.md and dir/summary.svg (each atomically).
-inline void write_summary(const Summary& s, const std::filesystem::path& dir) {
-  std::filesystem::create_directories(dir);
-  svg::write_svg_file(dir / "summary.svg", s.figure_svg);
-  cider::detail::write_file_atomic(dir / "summary.md", {s.markdown});
-  write_json_file(dir / "summary.json", s.table);
+  return table;
 }
 
 }  // namespace cider

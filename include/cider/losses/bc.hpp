@@ -20,9 +20,7 @@ Var<T> squashed_log_prob(const GaussianParams<T>& policy, Var<T> action) {
   Tape<T>& t = *action.tape;
   const T limit = kBcActionLimit<T>;
   const Var<T> u = t.constant(t.value(action).array().cwiseMax(-limit).cwiseMin(limit).atanh().matrix());
-  const auto uu = t.value(u).array();
-  const T log2 = T(0.69314718055994530942);
-  const Var<T> log_det = t.constant((T(2) * (log2 - uu - ops_detail::softplus(T(-2) * uu))).colwise().sum().matrix());
+  const Var<T> log_det = t.constant(ops_detail::tanh_log_det(t.value(u).array()).colwise().sum().matrix());
   return gaussian_log_prob(policy.mean, policy.log_std, u) - log_det;
 }
 

@@ -5,7 +5,7 @@
 // Linear(trunk_features) -> LayerNorm -> tanh. A width of 0 passes the state through unchanged
 // (no parameters). Images enter as (C*H*W x batch) in [0, 1].
 
-#include "cider/env/env.hpp"
+#include "cider/core/env.hpp"
 #include "cider/nn/mlp.hpp"
 #include "cider/nn/spatial_embedding.hpp"
 

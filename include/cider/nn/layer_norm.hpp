@@ -2,7 +2,7 @@
 // Layer normalisation over the feature axis with a learnable scale (init 1) and bias (init 0).
 
 #include "cider/autodiff/fused.hpp"
-#include "cider/nn/params.hpp"
+#include "cider/core/params.hpp"
 
 #include <string>
 

@@ -3,7 +3,7 @@
 // [-1/sqrt(in), 1/sqrt(in)] (the common default for linear layers).
 
 #include "cider/autodiff/ops.hpp"
-#include "cider/nn/params.hpp"
+#include "cider/core/params.hpp"
 
 #include <cmath>
 #include <random>

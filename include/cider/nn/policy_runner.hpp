@@ -3,7 +3,7 @@
 // (tanh of the mean) or stochastic (a fresh sample). Keeps its own tapes and buffers, so after the
 // first call act() allocates nothing. Holds references: the modules and store must outlive it.
 
-#include "cider/env/env.hpp"
+#include "cider/core/env.hpp"
 #include "cider/nn/encoder.hpp"
 #include "cider/nn/gaussian_policy.hpp"
 

@@ -4,7 +4,7 @@
 // so that the next stream starts from zero.
 
 #include "cider/detail/config_fields.hpp"
-#include "cider/nn/params.hpp"
+#include "cider/core/params.hpp"
 
 #include <cmath>
 #include <stdexcept>

@@ -1,7 +1,7 @@
 #pragma once
 // Polyak averaging of a target group towards its online group: target <- (1 - tau) target + tau online.
 
-#include "cider/nn/params.hpp"
+#include "cider/core/params.hpp"
 
 namespace cider {
 

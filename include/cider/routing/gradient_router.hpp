@@ -5,7 +5,7 @@
 // encoder + actor), "both" (the actor stream also updates the encoder) and "frozen" (neither
 // actor nor distill updates the encoder).
 
-#include "cider/nn/params.hpp"
+#include "cider/core/params.hpp"
 
 #include <cmath>
 #include <map>

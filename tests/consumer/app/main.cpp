@@ -2,7 +2,7 @@
 #if __has_include(<cider/cider.hpp>)
 #include <cider/cider.hpp>
 #else
-#include <cider/nn/params.hpp>
+#include <cider/core/params.hpp>
 #endif
 #include <cider/data/checkpoint.hpp>
 #include <cider/version.hpp>

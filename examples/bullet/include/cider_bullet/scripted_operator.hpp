@@ -7,7 +7,7 @@
 #include "cider_bullet/rng.hpp"
 #include "cider_bullet/task_env.hpp"
 
-#include <cider/env/env.hpp>
+#include <cider/core/env.hpp>
 
 #include <deque>
 #include <optional>

@@ -24,7 +24,7 @@
 #include "cider_bullet/task_spec.hpp"
 #include "cider_bullet/world.hpp"
 
-#include <cider/env/env.hpp>
+#include <cider/core/env.hpp>
 
 #include <functional>
 #include <memory>

@@ -16,6 +16,7 @@
 // hook (Rlpd::set_actor_gradient_hook): grad += 2 lambda / |theta| * sum_t F_t (theta - theta*_t).
 
 #include "cider/data/checkpoint.hpp"
+#include "cider/data/observation_batch.hpp"
 #include "cider/data/replay_buffer.hpp"
 #include "cider/data/task_sampler.hpp"
 #include "cider/detail/config_fields.hpp"
@@ -62,10 +63,9 @@ VectorX<T> fisher_diagonal(const Encoder<T>& encoder, const GaussianPolicy<T>& p
   std::normal_distribution<double> normal;
 
   const Eigen::Index n = config.batch, dims = policy.action_dim();
-  Matrix<T> state(spec.state_dim, n), u(dims, n);
-  std::vector<Matrix<T>> images(spec.cameras.size());
-  for (std::size_t c = 0; c < images.size(); ++c) images[c].resize(spec.cameras[c].pixels(), n);
-  std::vector<Var<T>> image_vars(images.size());
+  ObservationBatch<T> batch;
+  batch.resize(spec, n);
+  Matrix<T> u(dims, n);
 
   VectorX<T>& grads = store.grads(group);
   const VectorX<T> saved_grads = grads;  // the caller's pending gradients survive the estimate
@@ -76,11 +76,10 @@ VectorX<T> fisher_diagonal(const Encoder<T>& encoder, const GaussianPolicy<T>& p
   for (int m = 0; m < config.minibatches; ++m) {
     for (Eigen::Index j = 0; j < n; ++j) {
       const TaskSampler::Draw d = sampler.draw();
-      sources[std::size_t(d.task)]->copy_observation_into(state, images, j, Eigen::Index(d.index));
+      batch.set(*sources[std::size_t(d.task)], j, Eigen::Index(d.index));
     }
     tape.reset(mask);
-    for (std::size_t c = 0; c < images.size(); ++c) image_vars[c] = tape.view(images[c].data(), images[c].rows(), n);
-    const Var<T> z = encoder.forward(tape, store, tape.view(state.data(), state.rows(), n), image_vars);
+    const Var<T> z = batch.features(tape, encoder, store);
     const GaussianParams<T> p = policy.forward(tape, store, z);
     const auto mu = p.mean.value().array();
     const auto sigma = p.log_std.value().array().exp();

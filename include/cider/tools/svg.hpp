@@ -207,6 +207,11 @@ class Canvas {
     body_ << "<line x1=\"" << num(x1) << "\" y1=\"" << num(y1) << "\" x2=\"" << num(x2) << "\" y2=\"" << num(y2)
           << "\" stroke=\"" << stroke << "\" stroke-width=\"" << num(width) << "\"" << (extra.empty() ? "" : " " + extra) << "/>\n";
   }
+  void polygon(const std::vector<std::pair<double, double>>& points, const std::string& fill, const std::string& extra = "") {
+    body_ << "<polygon points=\"";
+    for (const auto& [x, y] : points) body_ << num(x) << ',' << num(y) << ' ';
+    body_ << "\" fill=\"" << fill << "\"" << (extra.empty() ? "" : " " + extra) << "/>\n";
+  }
   // Text at (x, y) (baseline); anchor: start | middle | end; rotate in degrees about (x, y).
   void text(double x, double y, const std::string& s, double size, const std::string& anchor = "start",
             const std::string& extra = "", double rotate = 0) {
@@ -236,6 +241,14 @@ class Canvas {
   double width_, height_;
   std::ostringstream body_;
 };
+
+}  // namespace detail
+
+// A blank SVG document to draw on (rect, line, polygon, text; text is escaped), for figures of
+// your own in the same style.
+using Canvas = detail::Canvas;
+
+namespace detail {
 
 // About `target` "nice" ticks (1, 2, 2.5 or 5 x 10^n apart) covering [lo, hi].
 inline std::vector<double> nice_ticks(double lo, double hi, int target = 6) {

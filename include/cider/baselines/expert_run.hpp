@@ -7,7 +7,7 @@
 // task, anything that does not fit: a missing archive or expert, an archive of another task (a
 // different order or suite), or a bounded archive (a subset of the stage's transitions).
 
-#include "cider/algo/baselines/offline.hpp"
+#include "cider/baselines/offline.hpp"
 
 #include <filesystem>
 

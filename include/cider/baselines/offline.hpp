@@ -8,7 +8,7 @@
 // InteractiveDistillation run with the same seed and eval_sets / eval_episodes.
 //   SequentialBC         NLL of the task's intervention/demonstration transitions (intervened
 //                        flag set), initialised from the previous stage's policy.
-//   SequentialOfflineRL  TD3+BC (losses/td3bc.hpp) or offline SAC (the Rlpd learner's step with
+//   SequentialOfflineRL  TD3+BC (baselines/td3bc.hpp) or offline SAC (the Rlpd learner's step with
 //                        both halves of every batch drawn from the task's dataset), initialised
 //                        from the previous stage's networks (actor, critics and targets).
 //   DisCoRL              given per-task expert policies, after stage k one offline task-balanced
@@ -22,9 +22,10 @@
 // expert_run.hpp loads the datasets and experts an experts run saved; offline_report.hpp makes
 // the RunReport.
 
+#include "cider/algo/distillation_step.hpp"
 #include "cider/algo/interactive_distillation.hpp"
 #include "cider/losses/bc.hpp"
-#include "cider/losses/td3bc.hpp"
+#include "cider/baselines/td3bc.hpp"
 
 #include <chrono>
 #include <cstdio>
@@ -179,33 +180,6 @@ class OfflineSequence {
   std::vector<OfflineStageResult> results_;
 };
 
-namespace offline_detail {
-// Observation and action columns of chosen transitions, in a reusable minibatch.
-template <class T>
-struct ObservationBatch {
-  Matrix<T> state, action;
-  std::vector<Matrix<T>> images;
-  std::vector<Var<T>> image_vars;
-
-  void resize(const ObservationSpec& spec, int action_dim, Eigen::Index n) {
-    state.resize(spec.state_dim, n);
-    action.resize(action_dim, n);
-    images.resize(spec.cameras.size());
-    for (std::size_t c = 0; c < images.size(); ++c) images[c].resize(spec.cameras[c].pixels(), n);
-  }
-  void set(const ReplayBuffer& from, Eigen::Index j, Eigen::Index i) {
-    from.copy_observation_into(state, images, j, i);
-    action.col(j) = from.actions().col(i).template cast<T>();
-  }
-  // Encoder features of the batch on tape t.
-  template <class Store>
-  Var<T> features(Tape<T>& t, const Encoder<T>& encoder, Store& store) {
-    image_vars.resize(images.size());
-    for (std::size_t c = 0; c < images.size(); ++c) image_vars[c] = t.view(images[c].data(), images[c].rows(), images[c].cols());
-    return encoder.forward(t, store, t.view(state.data(), state.rows(), state.cols()), image_vars);
-  }
-};
-}  // namespace offline_detail
 
 struct SequentialBcConfig {
   ActorCriticConfig model;          // the policy architecture (critics are built but unused)
@@ -234,7 +208,7 @@ class SequentialBC : public OfflineSequence<T> {
         mask_(model_.store.mask_of(config_.trained_groups)),
         adam_(model_.store, mask_, config_.adam),
         rng_(derive_seed(seed, seed_streams::offline_batches, 0)) {
-    batch_.resize(this->spec(), this->action_dim(), config_.batch);
+    batch_.resize(this->spec(), config_.batch, this->action_dim());
   }
   SequentialBC(std::vector<ContinualTask>, std::vector<Archive>&&, SequentialBcConfig, std::uint64_t, std::ostream* = nullptr) = delete;
 
@@ -277,7 +251,7 @@ class SequentialBC : public OfflineSequence<T> {
   GroupMask mask_;
   Adam<T> adam_;
   std::mt19937_64 rng_;
-  offline_detail::ObservationBatch<T> batch_;
+  ObservationBatch<T> batch_;
   Tape<T> tape_;
 };
 
@@ -442,7 +416,6 @@ class DisCoRL : public OfflineSequence<T> {
                                   " tasks");
     for (std::size_t k = 0; k < experts_.size(); ++k) load_policy(teacher_, experts_[k], "DisCoRL: expert " + std::to_string(k));
     new_student();
-    batch_.resize(this->spec(), this->action_dim(), config_.batch);
   }
   DisCoRL(std::vector<ContinualTask>, std::vector<Archive>&&, std::vector<PolicySnapshot<T>>, DisCoRlConfig, std::uint64_t,
           std::ostream* = nullptr) = delete;
@@ -456,19 +429,14 @@ class DisCoRL : public OfflineSequence<T> {
   double loss_to_expert(std::size_t i, Eigen::Index chunk = 1024) {
     const ReplayBuffer& data = this->datasets().at(i).transitions;
     const auto& out = outputs_.at(i);
-    offline_detail::ObservationBatch<T> b;
-    Tape<T> t;
+    const ActorCritic<T>& s = *student_;
+    ObservationBatch<T> b;
     double sum = 0;
-    for (Eigen::Index start = 0; start < data.size(); start += chunk) {
-      const Eigen::Index n = std::min(chunk, data.size() - start);
-      b.resize(this->spec(), this->action_dim(), n);
-      for (Eigen::Index j = 0; j < n; ++j) b.set(data, j, start + j);
-      t.reset();
-      const ActorCritic<T>& s = *student_;
-      const Var<T> loss = distill_loss(config_.loss, s.policy.forward(t, s.store, b.features(t, s.encoder, s.store)),
-                                       t.constant(out.mean.middleCols(start, n)), t.constant(out.log_std.middleCols(start, n)));
+    for_each_chunk(s.encoder, s.policy, s.store, data, chunk, b, [&](Tape<T>& t, const GaussianParams<T>& p, Eigen::Index start) {
+      const Eigen::Index n = p.mean.cols();
+      const Var<T> loss = distill_loss(config_.loss, p, t.constant(out.mean.middleCols(start, n)), t.constant(out.log_std.middleCols(start, n)));
       sum += double(loss.value()(0, 0)) * double(n);
-    }
+    });
     return sum / double(data.size());
   }
 
@@ -503,22 +471,7 @@ class DisCoRL : public OfflineSequence<T> {
   }
 
   double update(TaskSampler& sampler) {
-    teacher_mean_.resize(this->action_dim(), config_.batch);
-    teacher_log_std_.resize(this->action_dim(), config_.batch);
-    for (Eigen::Index j = 0; j < config_.batch; ++j) {
-      const TaskSampler::Draw d = sampler.draw();
-      batch_.set(this->datasets()[std::size_t(d.task)].transitions, j, Eigen::Index(d.index));
-      teacher_mean_.col(j) = outputs_[std::size_t(d.task)].mean.col(Eigen::Index(d.index));
-      teacher_log_std_.col(j) = outputs_[std::size_t(d.task)].log_std.col(Eigen::Index(d.index));
-    }
-    ActorCritic<T>& s = *student_;
-    tape_.reset(mask_);
-    const Var<T> loss = distill_loss(config_.loss, s.policy.forward(tape_, s.store, batch_.features(tape_, s.encoder, s.store)),
-                                     tape_.view(teacher_mean_.data(), teacher_mean_.rows(), teacher_mean_.cols()),
-                                     tape_.view(teacher_log_std_.data(), teacher_log_std_.rows(), teacher_log_std_.cols()));
-    tape_.backward(loss);
-    adam_->step(s.store);
-    return double(loss.value()(0, 0));
+    return step_.update(*student_, *adam_, mask_, config_.loss, sampler, this->datasets(), outputs_, config_.batch);
   }
 
   DisCoRlConfig config_;
@@ -528,9 +481,7 @@ class DisCoRL : public OfflineSequence<T> {
   GroupMask mask_;
   std::unique_ptr<Adam<T>> adam_;
   std::vector<typename TeacherCache<T>::Task> outputs_;
-  offline_detail::ObservationBatch<T> batch_;
-  Matrix<T> teacher_mean_, teacher_log_std_;
-  Tape<T> tape_;
+  DistillationStep<T> step_;
 };
 
 }  // namespace cider

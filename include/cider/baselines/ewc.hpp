@@ -13,7 +13,7 @@
 // the last actor update.
 
 #include "cider/algo/interactive_distillation.hpp"
-#include "cider/losses/ewc.hpp"
+#include "cider/baselines/ewc_penalty.hpp"
 
 #include <filesystem>
 #include <memory>

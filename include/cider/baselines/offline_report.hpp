@@ -5,7 +5,7 @@
 // success matrix. The training details (gradient steps, loss curve, method metrics) that a
 // RunReport has no field for are in offline_stages_json().
 
-#include "cider/algo/baselines/offline.hpp"
+#include "cider/baselines/offline.hpp"
 #include "cider/algo/continual_report.hpp"
 
 namespace cider {

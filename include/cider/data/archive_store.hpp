@@ -134,7 +134,7 @@ inline ObservationSpec observation_spec_from_json(const json& j, const std::stri
 inline void save_archive(const Archive& a, const std::filesystem::path& dir) {
   CheckpointWriter w(dir);
   a.transitions.save(w, "");
-  w.meta() = {{"kind", "cider.archive"},
+  w.meta() = json{{"kind", "cider.archive"},
               {"schema", kArchiveSchemaVersion},
               {"task", a.task},
               {"observation_spec", observation_spec_to_json(a.transitions.spec())},

@@ -83,13 +83,15 @@ class TeacherCache {
       w.add_matrix("task" + std::to_string(i) + "/log_std", tasks_[i].log_std);
       sizes.push_back(tasks_[i].mean.cols());
     }
-    w.meta() = {{"kind", "cider.teacher_cache"}, {"teacher_hash", detail::checksum_string(hash_)}, {"sizes", sizes}};
+    // json{...}, not a bare braced list: assigned in a template, clang 14 leaks the old value.
+    w.meta() = json{{"kind", "cider.teacher_cache"}, {"teacher_hash", detail::checksum_string(hash_)}, {"sizes", sizes}};
     w.commit();
   }
 
   // Loads a saved cache if it was built by the teacher `hash` over archives of these sizes;
   // returns false (leaving this cache untouched) if it is missing or stale. A cache whose
-  // tensors do not have the archives' shapes (action_dim x size) is corrupt: CheckpointError.
+  // tensors do not have the archives' shapes (action_dim x size) or hold NaN or Inf is corrupt:
+  // CheckpointError.
   bool load(const std::filesystem::path& dir, std::uint64_t hash, const std::vector<Archive>& archives) {
     if (!std::filesystem::exists(dir / "manifest.json")) return false;
     const CheckpointReader r(dir);
@@ -108,6 +110,10 @@ class TeacherCache {
       Task t{Matrix<T>(rows, cols), Matrix<T>(rows, cols)};
       r.copy_to(task + "/mean", Shape{std::size_t(cols), std::size_t(rows)}, t.mean.data(), owner);
       r.copy_to(task + "/log_std", Shape{std::size_t(cols), std::size_t(rows)}, t.log_std.data(), owner);
+      r.check_restored(owner, [&] {  // a network's outputs on finite states are finite
+        for (const auto& [name, m] : {std::pair{"mean", &t.mean}, std::pair{"log_std", &t.log_std}})
+          if (!m->allFinite()) throw std::invalid_argument("tensor '" + task + "/" + name + "' contains NaN or Inf");
+      });
       loaded.push_back(std::move(t));
     }
     tasks_ = std::move(loaded);

@@ -154,7 +154,7 @@ class EwcPenalty {
       w.add_matrix("task" + std::to_string(t) + "/fisher", tasks_[t].fisher);
       w.add_matrix("task" + std::to_string(t) + "/anchor", tasks_[t].anchor);
     }
-    w.meta() = {{"kind", "cider.ewc_penalty"}, {"lambda", lambda_}, {"tasks", tasks_.size()}};
+    w.meta() = json{{"kind", "cider.ewc_penalty"}, {"lambda", lambda_}, {"tasks", tasks_.size()}};
     w.commit();
   }
   // Replaces the tasks with those saved in dir; the saved lambda must equal this penalty's.

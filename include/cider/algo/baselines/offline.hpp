@@ -371,7 +371,7 @@ void save_policy_snapshot(const PolicySnapshot<T>& s, const std::filesystem::pat
   CheckpointWriter w(dir);
   w.add_matrix(groups::encoder, s.encoder);
   w.add_matrix(groups::actor, s.actor);
-  w.meta() = {{"kind", "cider.policy_snapshot"}};
+  w.meta() = json{{"kind", "cider.policy_snapshot"}};
   w.commit();
 }
 

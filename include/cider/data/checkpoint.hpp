@@ -106,6 +106,7 @@ inline bool is_checkpoint_or_empty_directory(const std::filesystem::path& dir) {
 inline void move_directory_into_place(const std::filesystem::path& staged, const std::filesystem::path& target) {
   const std::filesystem::path parent = target.parent_path();
   std::error_code ignored;
+  write_fault_point(target, "rename");
   if (!std::filesystem::exists(target)) {
     if (std::rename(staged.c_str(), target.c_str()) != 0)
       throw_os_error("cannot rename '" + staged.string() + "' to", target, errno);
@@ -115,6 +116,7 @@ inline void move_directory_into_place(const std::filesystem::path& staged, const
 #if defined(__linux__) && defined(RENAME_EXCHANGE) && !defined(CIDER_NO_RENAME_EXCHANGE)
   if (::renameat2(AT_FDCWD, staged.c_str(), AT_FDCWD, target.c_str(), RENAME_EXCHANGE) == 0) {
     fsync_directory(parent);
+    write_crash_point();
     std::filesystem::remove_all(staged, ignored);  // now the old checkpoint
     return;
   }

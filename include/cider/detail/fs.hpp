@@ -4,13 +4,16 @@
 // std::runtime_error naming the file and the OS error.
 
 #include <fcntl.h>
+#include <signal.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
+#include <functional>
 #include <initializer_list>
 #include <limits>
 #include <random>
@@ -108,17 +111,48 @@ inline std::vector<char> read_binary_file(const std::filesystem::path& file,
   return reader.read_all();
 }
 
+// Fault injection, for the tests of crashes and full disks. Every step of a durable write (each
+// write(2) of a chunk's first half and of its rest, the fsync, the rename of an atomic write)
+// first passes write_fault_point(file, step):
+// - write_fault_hook(), if set, may return an errno value: the step then fails as if the OS had
+//   returned it (ENOSPC: the disk is full), with the same error message;
+// - the environment variable CIDER_TEST_CRASH_AT_WRITE_STEP=N makes the process kill itself with
+//   SIGKILL at its N-th step, leaving that file half-written, as a power cut or `kill -9` would.
+// Neither is set in normal use, and then a step costs one branch.
+using WriteFaultHook = std::function<int(const std::filesystem::path& file, const char* step)>;
+inline WriteFaultHook& write_fault_hook() {
+  static WriteFaultHook hook;
+  return hook;
+}
+// The crash half alone, for steps that cannot fail (removing a replaced copy).
+inline void write_crash_point() {
+  static const long long crash_at = [] {
+    const char* v = std::getenv("CIDER_TEST_CRASH_AT_WRITE_STEP");
+    return v ? std::atoll(v) : 0LL;
+  }();
+  static long long steps = 0;
+  if (crash_at > 0 && ++steps == crash_at) ::kill(::getpid(), SIGKILL);
+}
+inline void write_fault_point(const std::filesystem::path& file, const char* step) {
+  write_crash_point();
+  if (const WriteFaultHook& hook = write_fault_hook())
+    if (const int err = hook(file, step)) throw_os_error(std::string("cannot ") + step, file, err);
+}
+
 // Creates (or truncates) `file`, writes the chunks in order, fsyncs and closes it.
 inline void write_file_durable(const std::filesystem::path& file, std::initializer_list<std::string_view> chunks) {
   FileDescriptor fd(file, O_WRONLY | O_CREAT | O_TRUNC);
   for (std::string_view chunk : chunks) {
-    while (!chunk.empty()) {
-      const ssize_t n = ::write(fd.get(), chunk.data(), chunk.size());
+    // Two pieces, so that a crash between them leaves a partial file (see write_fault_point).
+    for (std::size_t piece = (chunk.size() + 1) / 2; !chunk.empty(); piece = chunk.size()) {
+      write_fault_point(file, "write");
+      const ssize_t n = ::write(fd.get(), chunk.data(), piece);
       if (n < 0 && errno == EINTR) continue;
       if (n < 0) throw_os_error("cannot write", file, errno);
       chunk.remove_prefix(static_cast<std::size_t>(n));
     }
   }
+  write_fault_point(file, "fsync");
   fd.sync();
   fd.close();
 }
@@ -151,6 +185,7 @@ inline void write_file_atomic(const std::filesystem::path& file, std::initialize
   const std::filesystem::path tmp = file.parent_path() / ("." + file.filename().string() + ".tmp-" + unique_suffix());
   try {
     write_file_durable(tmp, chunks);
+    write_fault_point(file, "rename");
     if (std::rename(tmp.c_str(), file.c_str()) != 0) throw_os_error("cannot rename '" + tmp.string() + "' to", file, errno);
   } catch (...) {
     ::unlink(tmp.c_str());

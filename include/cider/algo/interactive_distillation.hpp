@@ -309,10 +309,7 @@ class InteractiveDistillation {
     const json& progress = json_member(r.meta(), "progress", "learner checkpoint meta");
     if (json_get<std::uint64_t>(progress, "seed", "progress") != seed_)
       throw std::runtime_error("run directory " + run_dir_.string() + " belongs to a run with another seed");
-    CheckpointRestore restore(r);
-    learner_->stage_restore(r, restore);
-    restore.commit();
-    archives_.load();
+    std::vector<StageResult> results;
     for (const json& s : json_member(progress, "stages", "progress")) {
       StageResult res;
       res.task = json_get<std::string>(s, "task", "progress.stages");
@@ -322,11 +319,18 @@ class InteractiveDistillation {
       res.last_distill_loss = json_get<double>(s, "last_distill_loss", "progress.stages");
       if (s.contains("teacher_kl")) res.teacher_kl = json_get<std::vector<double>>(s, "teacher_kl", "progress.stages");
       res.wall_seconds = json_get<double>(s, "wall_seconds", "progress.stages");
-      results_.push_back(std::move(res));
+      results.push_back(std::move(res));
     }
-    if (archives_.size() != results_.size())
+    // A stage saves its archive before its progress: an interrupted stage may have left its
+    // archive, which its re-run replaces, so only the completed stages' archives are loaded.
+    archives_.load(results.size());
+    if (archives_.size() != results.size())
       throw std::runtime_error("run directory " + run_dir_.string() + ": " + std::to_string(archives_.size()) + " archives for " +
-                               std::to_string(results_.size()) + " completed stages");
+                               std::to_string(results.size()) + " completed stages");
+    CheckpointRestore restore(r);
+    learner_->stage_restore(r, restore);
+    restore.commit();
+    results_ = std::move(results);
     if (log_) *log_ << "resumed " << run_dir_.string() << " after stage " << results_.size() << "\n";
   }
 

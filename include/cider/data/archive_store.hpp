@@ -15,6 +15,7 @@
 #include "cider/detail/config_fields.hpp"
 
 #include <filesystem>
+#include <limits>
 #include <random>
 #include <string>
 #include <vector>
@@ -183,8 +184,10 @@ class ArchiveStore {
     archives_.push_back(std::move(archive));
     return archives_.back();
   }
-  // Loads every archive under the root, in order (replacing what is in memory).
-  void load() {
+  // Loads the first `count` archives under the root (every one by default), in order, replacing
+  // what is in memory. A run interrupted between saving a stage's archive and its progress holds
+  // one archive more than it completed stages: its resume loads only those it completed.
+  void load(std::size_t count = std::numeric_limits<std::size_t>::max()) {
     archives_.clear();
     if (!std::filesystem::exists(root_)) return;
     std::vector<std::filesystem::path> dirs;
@@ -192,6 +195,7 @@ class ArchiveStore {
       if (e.is_directory() && e.path().filename().string().front() != '.' && std::filesystem::exists(e.path() / "manifest.json"))
         dirs.push_back(e.path());
     std::sort(dirs.begin(), dirs.end());
+    if (dirs.size() > count) dirs.resize(count);
     for (const auto& d : dirs) archives_.push_back(load_archive(d));
   }
 

@@ -13,3 +13,14 @@ if(CIDER_BUILD_TESTS AND NOT CMAKE_VERSION VERSION_LESS 3.19)
                    -P ${CMAKE_CURRENT_SOURCE_DIR}/test_baselines_driver.cmake)
   set_tests_properties(cider_continual_baselines PROPERTIES TIMEOUT 120)
 endif()
+
+# Kill -9 at any moment (issue 13): the driver killed many times, at random moments and inside
+# file writes, resumes to a report and checkpoints bit-identical to an uninterrupted run's.
+if(CIDER_BUILD_TESTS)
+  add_executable(cider_run_check ${PROJECT_SOURCE_DIR}/tests/kill/run_check.cpp)
+  target_link_libraries(cider_run_check PRIVATE cider::cider cider_warnings)
+  add_test(NAME cider_continual_kill_resume
+           COMMAND bash ${PROJECT_SOURCE_DIR}/tests/kill/kill_resume.sh $<TARGET_FILE:cider_continual> $<TARGET_FILE:cider_run_check>
+                   ${CMAKE_CURRENT_BINARY_DIR}/test-kill-resume)
+  set_tests_properties(cider_continual_kill_resume PROPERTIES TIMEOUT 600)
+endif()

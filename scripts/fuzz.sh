@@ -7,7 +7,7 @@
 # the build tree, under AddressSanitizer and LeakSanitizer, as a check of the writers.
 # Usage: scripts/fuzz.sh [seconds per harness, default 30] [harness ...]
 #   FUZZ_BUILD_DIR  build tree (default build-fuzz)
-#   JOBS            parallel compile jobs (default 1)
+#   JOBS            parallel compile jobs (default: the number of cores)
 # Prints one line per harness: executions, seconds, corpus size, and writes them to
 # <build dir>/fuzz-summary.txt.
 set -euo pipefail
@@ -15,7 +15,7 @@ cd "$(dirname "$0")/.."
 seconds=${1:-30}
 shift || true
 dir=${FUZZ_BUILD_DIR:-build-fuzz}
-jobs=${JOBS:-1}
+jobs=${JOBS:-$(nproc 2>/dev/null || echo 2)}
 all=(fuzz_npy fuzz_checkpoint_restore fuzz_archive fuzz_teacher_cache fuzz_config)
 harnesses=("$@")
 [ ${#harnesses[@]} -eq 0 ] && harnesses=("${all[@]}")

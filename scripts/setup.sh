@@ -6,7 +6,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 packages=(build-essential cmake pkg-config libeigen3-dev xtensor-dev nlohmann-json3-dev doctest-dev
-          libbullet-dev libbenchmark-dev libcli11-dev python3-numpy)
+          libbullet-dev libbenchmark-dev libcli11-dev python3-numpy
+          clang libclang-rt-dev)  # clang: the fuzzers (scripts/fuzz.sh)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

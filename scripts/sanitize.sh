@@ -1,0 +1,43 @@
+#!/usr/bin/env bash
+# The unit tests (every tests/test_*.cpp executable) under AddressSanitizer, LeakSanitizer and
+# UndefinedBehaviorSanitizer, in their own build tree: -O1 -g, without -march=native, no
+# examples, benchmarks or snippets, so that CI can afford it. Any sanitizer report fails the run.
+# Usage: scripts/sanitize.sh [build dir, default build-asan]
+#   JOBS     parallel compile and test jobs (default: the number of cores)
+#   TIMEOUT  seconds for the build and the tests together (default 1500)
+#   SANITIZE_TARGETS  the test executables to build and run, space-separated (default: every
+#            tests/test_*.cpp)
+#   TESTS    a CTest -R regex to run fewer of their tests
+set -euo pipefail
+cd "$(dirname "$0")/.."
+dir=${1:-build-asan}
+jobs=${JOBS:-$(nproc 2>/dev/null || echo 2)}
+limit=${TIMEOUT:-1500}
+sanitizers="-fsanitize=address,undefined"
+
+targets=()
+if [ -n "${SANITIZE_TARGETS:-}" ]; then
+  read -r -a targets <<<"$SANITIZE_TARGETS"
+else
+  for source in tests/test_*.cpp; do targets+=("$(basename "$source" .cpp)"); done
+fi
+alternatives=$(IFS='|'; echo "${targets[*]}")
+tests=${TESTS:-"^($alternatives): "}
+
+cmake -S . -B "$dir" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" -DCIDER_NATIVE=OFF \
+  -DCIDER_BUILD_EXAMPLES=OFF -DCIDER_BUILD_BENCHMARKS=OFF \
+  -DCMAKE_CXX_FLAGS="$sanitizers -fno-sanitize-recover=undefined -fno-omit-frame-pointer" \
+  -DCMAKE_EXE_LINKER_FLAGS="$sanitizers" >/dev/null
+
+export ASAN_OPTIONS="abort_on_error=1:detect_leaks=1:detect_stack_use_after_return=1:strict_string_checks=1"
+export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
+start=$(date +%s)
+timeout --foreground "$limit" bash -c '
+  set -euo pipefail
+  dir=$1 jobs=$2 tests=$3
+  shift 3
+  cmake --build "$dir" -j"$jobs" --target "$@"
+  cd "$dir"
+  ctest -j"$jobs" -R "$tests" --output-on-failure
+' sanitize "$dir" "$jobs" "$tests" "${targets[@]}"
+echo "[sanitize] passed in $(( $(date +%s) - start )) s"

@@ -43,6 +43,7 @@ ablations=(
   "ratio-n0.5 --order 2,3 --ratio 2 --label cider:ratio=n0.5"
   "ratio-n1 --order 2,3 --ratio 1 --label cider:ratio=n1"
   "ratio-n2 --order 2,3 --ratio 0.5 --label cider:ratio=n2"
+  "distill6-n1 --ratio 1 --label cider:ratio=n1,six-tasks"
   "distill6-n0.5 --ratio 2 --label cider:ratio=n0.5,six-tasks"
   "init-continue --order 0,1,2,3 --label cider:init=continue"
   "init-scratch --order 0,1,2,3 --scratch-stage 4 --label cider:init=scratch"

@@ -185,6 +185,7 @@ int main(int argc, char** argv) {
     ContinualConfig cfg;
     cfg.rlpd.target_entropy = suite.info.target_entropy;
     cfg.rlpd.bc_weight = suite.info.bc_weight;
+    cfg.distill_ratio = suite.info.distill_ratio;
     BaselineOptions baselines;
     if (preset == "quick") {
       cfg = quick_preset(cfg, suite.info);

@@ -19,12 +19,19 @@ struct SuiteInfo {
   int quick_eval_sets = 2;        // the quick preset's evaluation sets (of 20 episodes) per entry of S
   double extra_clearance_mm = 0;  // Bullet suites: added to every fit (cider_bullet::Fit)
   double bc_weight = 0;           // RlpdConfig::bc_weight of both presets (0: the paper's RLPD)
+  double distill_ratio = 1;       // ContinualConfig::distill_ratio of both presets (1: the paper's)
 };
 
 // The Bullet suites' behaviour-cloning weight. Without it the single-task policies swing between
 // 0% and 100% from one evaluation to the next: far from the fixture the critic is flat, and the
 // actor drifts away from the operator's motions where nothing pulls it back (docs/results.md).
 constexpr double kBulletBcWeight = 1.0;
+
+// The Bullet suites' distillation updates per RL update. With the paper's one, RL on a new task
+// pulls the shared actor off the earlier tasks faster than distillation brings it back: over five
+// seeds CIDER ended at 54.6 ± 21.1% with 1 and at 73.8 ± 16.2% with 4, higher in every seed
+// (docs/results.md).
+constexpr double kBulletDistillRatio = 4.0;
 
 // The Bullet suites' default extra clearance: the tight fits (0.2-1 mm per side, no lead-ins) are
 // not learned by the single-task learner within the protocol's budgets (docs/results.md).
@@ -95,6 +102,7 @@ inline Suite make_suite(const std::string& name, int num_tasks, const std::strin
     s.info.quick_budget = 30000;
     s.info.quick_eval_sets = 5;  // the paper's
     s.info.bc_weight = kBulletBcWeight;
+    s.info.distill_ratio = kBulletDistillRatio;
     s.info.extra_clearance_mm = extra_clearance_mm < 0 ? kDefaultExtraClearanceMm : extra_clearance_mm;
     cider_bullet::Fit fit;
     fit.extra_clearance = s.info.extra_clearance_mm * 1e-3;

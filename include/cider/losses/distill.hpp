@@ -40,10 +40,11 @@ Var<T> distill_loss(DistillLoss kind, const GaussianParams<T>& student, Var<T> t
     case DistillLoss::ForwardKL: return mean(gaussian_kl(teacher_mean, teacher_log_std, student.mean, student.log_std));
     case DistillLoss::NLL: {
       // -log N(mu_T; mu_S, sigma_S) + log(1 - tanh(mu_T)^2): the second term is the squashing
-      // Jacobian at the teacher's action, constant in the student.
+      // Jacobian at the teacher's action, constant in the student, computed stably as
+      // 2 (log 2 - u - softplus(-2u)) with tape operations, so that it differentiates in u too.
       const Var<T> u = teacher_mean;
-      Tape<T>& t = *u.tape;
-      const Var<T> log_det = t.constant(ops_detail::tanh_log_det(t.value(u).array()).colwise().sum().matrix());
+      const Var<T> log_det =
+          scale(colwise_sum(add_scalar(softplus(scale(u, T(-2))) + u, T(-0.69314718055994530942))), T(-2));
       return -mean(gaussian_log_prob(student.mean, student.log_std, u) - log_det);
     }
     case DistillLoss::MSE: return mean(colwise_sum(square(tanh(student.mean) - tanh(teacher_mean))));

@@ -56,6 +56,25 @@ write_basic_package_version_file(${PROJECT_BINARY_DIR}/ciderConfigVersion.cmake
 install(FILES ${PROJECT_BINARY_DIR}/ciderConfig.cmake ${PROJECT_BINARY_DIR}/ciderConfigVersion.cmake
   DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/cider)
 
+# The fleet layer (actors and a learner over ZeroMQ): its own target, cider::fleet. The core
+# (cider::cider) never includes it and does not need ZeroMQ.
+option(CIDER_FLEET "Build the fleet layer cider::fleet (needs Debian's cppzmq-dev and libzmq3-dev)" ON)
+set(CIDER_HAVE_FLEET OFF)
+if(CIDER_FLEET)
+  find_package(cppzmq QUIET)
+  if(cppzmq_FOUND)
+    set(CIDER_HAVE_FLEET ON)
+    add_library(cider_fleet INTERFACE)
+    add_library(cider::fleet ALIAS cider_fleet)
+    set_target_properties(cider_fleet PROPERTIES EXPORT_NAME fleet)
+    target_link_libraries(cider_fleet INTERFACE cider cppzmq)
+    install(TARGETS cider_fleet EXPORT ciderFleetTargets)
+    install(EXPORT ciderFleetTargets NAMESPACE cider:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/cider)
+  else()
+    message(STATUS "cppzmq not found: cider::fleet, its tests, example and benchmark are not built")
+  endif()
+endif()
+
 if(CIDER_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

@@ -6,7 +6,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 packages=(build-essential cmake pkg-config libeigen3-dev xtensor-dev nlohmann-json3-dev doctest-dev
-          libbullet-dev libbenchmark-dev libcli11-dev python3-numpy)
+          libbullet-dev libbenchmark-dev libcli11-dev python3-numpy libzmq3-dev cppzmq-dev)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -31,6 +31,10 @@ else()
   message(STATUS "test_mixed_isa needs GCC or Clang on x86-64: not built")
 endif()
 
+if(TARGET cider::fleet)
+  add_subdirectory(fleet)
+endif()
+
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/consumer/CMakeLists.txt)
   add_subdirectory(consumer)
 endif()

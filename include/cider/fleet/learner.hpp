@@ -1,0 +1,407 @@
+#pragma once
+// The learner side of a fleet: receives transitions from N actors into the online and demo
+// buffers (the OnlineTrainer's rules, episode by episode: see episode_staging.hpp), runs RLPD
+// learner steps, and publishes the deployable parameters every `publish_every` learner steps
+// with an increasing version number.
+//
+//   FleetLearner<float> fleet(config, rlpd);        // binds config.endpoint
+//   while (...) { fleet.poll(0); if (!fleet.step()) fleet.poll(1); }
+//
+// Nothing here blocks on an actor: receiving is non-blocking, and a parameter update is dropped
+// for an actor whose send queue is full (a slow actor gets the next one; its hello heartbeat
+// says which version it has, and it is sent the newest again if it is behind). Every rejected
+// message is counted with its reason in stats().last_error and answered, where it has a sender,
+// with a `rejected` ack naming the reason. An actor silent for actor_timeout_ms is forgotten and
+// its partial episode dropped.
+
+#include "cider/algo/rlpd.hpp"
+#include "cider/fleet/episode_staging.hpp"
+#include "cider/fleet/param_blob.hpp"
+#include "cider/fleet/transport.hpp"
+
+#include <functional>
+#include <map>
+#include <memory>
+
+namespace cider::fleet {
+
+struct LearnerConfig {
+  std::string endpoint = "tcp://127.0.0.1:5557";  // "tcp://127.0.0.1:*" picks a free port (see endpoint())
+  long long publish_every = 10;                   // learner steps between parameter broadcasts
+  long long learning_starts = 0;                  // online transitions stored before the first learner step
+  double max_learner_steps_per_env_step = 0;      // > 0: step() waits for data beyond this ratio
+  int actor_timeout_ms = 5000;
+  Eigen::Index online_capacity = 200000;
+  Eigen::Index demo_capacity = 100000;
+  bool bootstrap_into_takeover = false;  // as TrainerConfig
+  std::size_t max_message_bytes = 256u << 20;
+  int send_hwm = 4;                      // queued messages per actor before updates to it are dropped
+  CurveConfig curve;
+  std::vector<std::string> groups = default_policy_groups();
+};
+
+struct LearnerStats {
+  long long messages = 0;
+  long long rejected = 0;              // every message refused, for whatever reason
+  long long decode_errors = 0;         // of which: malformed (header, sizes, values)
+  long long spec_mismatches = 0;       // of which: well-formed but not this learner's spec or layout
+  long long unregistered = 0;          // of which: transitions from a connection that said no hello
+  long long hellos = 0;
+  long long actors_joined = 0;         // new actor sessions
+  long long actors_timed_out = 0;
+  long long episodes = 0;              // committed
+  long long env_steps = 0;             // committed online transitions
+  long long demo_transitions = 0;      // committed into the demo buffer (demonstrations + interventions)
+  long long interventions = 0;
+  long long duplicate_chunks = 0;      // resent chunks of already committed episodes (ignored)
+  long long chunk_gaps = 0;            // chunks that did not continue the staged episode
+  long long dropped_episodes = 0;      // partial episodes dropped (actor restarted, timed out, gap)
+  long long dropped_transitions = 0;
+  long long learner_steps = 0;
+  std::uint64_t version = 0;           // newest published parameter version
+  long long param_sends = 0;
+  long long param_sends_dropped = 0;   // actor's queue full or actor gone
+  long long zap_denied = 0;
+  std::string last_error;
+};
+
+template <class T>
+class FleetLearner {
+ public:
+  using AfterLearnerStep = std::function<void()>;
+
+  FleetLearner(LearnerConfig config, Rlpd<T>& learner)
+      : config_(std::move(config)),
+        learner_(learner),
+        spec_(learner.model().spec()),
+        action_dim_(learner.model().action_dim()),
+        online_(spec_, action_dim_, config_.online_capacity),
+        demo_(spec_, action_dim_, config_.demo_capacity),
+        context_(1),
+        session_(random_session()) {
+    if (config_.publish_every < 1) throw std::invalid_argument("FleetLearner: publish_every must be at least 1");
+    if (!(config_.max_learner_steps_per_env_step >= 0)) throw std::invalid_argument("FleetLearner: max_learner_steps_per_env_step must be >= 0");
+    layout_ = policy_layout(learner_.model().store, config_.groups);
+    layout_hash_ = parameter_layout_hash(layout_, dtype_of<T>());
+    if (config_.curve.enabled()) {
+      if (!curve_available()) throw std::runtime_error("FleetLearner: CurveZMQ requested, but this libzmq has no CURVE support");
+      if (config_.curve.authorized_keys_file.empty())
+        throw std::invalid_argument("FleetLearner: CurveZMQ needs curve.authorized_keys_file (the actors' public keys)");
+      zap_ = std::make_unique<ZapAuthenticator>(context_, read_authorized_keys(config_.curve.authorized_keys_file));
+    }
+    socket_ = zmq::socket_t(context_, zmq::socket_type::router);
+    socket_.set(zmq::sockopt::linger, 0);
+    socket_.set(zmq::sockopt::router_mandatory, 1);  // full queue or unknown peer: an error we count, not a silent drop
+    socket_.set(zmq::sockopt::router_handover, 1);   // a reconnecting actor takes over its identity
+    socket_.set(zmq::sockopt::sndhwm, config_.send_hwm);
+    socket_.set(zmq::sockopt::maxmsgsize, std::int64_t(config_.max_message_bytes));
+    if (zap_) {
+      socket_.set(zmq::sockopt::curve_server, 1);
+      socket_.set(zmq::sockopt::curve_secretkey, read_curve_key(config_.curve.secret_key_file));
+      socket_.set(zmq::sockopt::zap_domain, std::string("cider-fleet"));
+    }
+    socket_.bind(config_.endpoint);
+    endpoint_ = socket_.get(zmq::sockopt::last_endpoint);
+  }
+
+  // Handles every waiting message, waiting up to timeout_ms for the first. Returns the number handled.
+  int poll(int timeout_ms = 0) {
+    if (timeout_ms > 0) {
+      zmq::pollitem_t items[2] = {{socket_.handle(), 0, ZMQ_POLLIN, 0}, {zap_ ? zap_->socket().handle() : nullptr, 0, ZMQ_POLLIN, 0}};
+      zmq::poll(items, zap_ ? 2 : 1, std::chrono::milliseconds(timeout_ms));
+    }
+    if (zap_) {
+      zap_->poll();
+      stats_.zap_denied = zap_->denied();
+    }
+    int handled = 0;
+    zmq::message_t id, body;
+    while (try_recv(socket_, id)) {
+      if (!id.more()) continue;  // cannot happen on a ROUTER; ignore
+      if (!socket_.recv(body, zmq::recv_flags::none)) break;
+      const int extra = discard_more(socket_);
+      ++stats_.messages;
+      ++handled;
+      const std::string routing(static_cast<const char*>(id.data()), id.size());
+      if (extra > 0) {
+        reject(routing, nullptr, "a message has " + std::to_string(extra + 1) + " frames, expected 1", stats_.decode_errors);
+        continue;
+      }
+      handle(routing, body);
+    }
+    expire_silent_actors();
+    return handled;
+  }
+
+  // One learner step if there is data and the ratio allows it; publishes every publish_every steps.
+  bool step() {
+    if (!can_step()) return false;
+    stats_last_ = learner_.step(online_, demo_);
+    ++stats_.learner_steps;
+    if (after_step_) after_step_();
+    if (stats_.learner_steps % config_.publish_every == 0) publish();
+    return true;
+  }
+  bool can_step() const {
+    if (online_.size() <= config_.learning_starts || (online_.empty() && demo_.empty())) return false;
+    return config_.max_learner_steps_per_env_step <= 0 ||
+           double(stats_.learner_steps) < config_.max_learner_steps_per_env_step * double(stats_.env_steps);
+  }
+
+  // Sends the current parameters to every live actor under a new version number.
+  void publish() {
+    ++stats_.version;
+    encode_current();
+    for (auto& [actor, rec] : actors_)
+      if (rec.live) send_params(rec);
+  }
+
+  // Tells every live actor that the run is over.
+  void broadcast_stop() {
+    for (auto& [actor, rec] : actors_)
+      if (rec.live) send_ack(rec.routing, actor, AckStatus::stop, "");
+  }
+
+  void set_after_learner_step(AfterLearnerStep f) { after_step_ = std::move(f); }
+  const std::string& endpoint() const { return endpoint_; }  // the bound address (the port chosen for "*")
+  std::uint64_t session() const { return session_; }
+  const LearnerStats& stats() const { return stats_; }
+  const RlpdStats& last_step_stats() const { return stats_last_; }
+  ReplayBuffer& online() { return online_; }
+  ReplayBuffer& demo() { return demo_; }
+  Rlpd<T>& learner() { return learner_; }
+  int live_actors() const {
+    int n = 0;
+    for (const auto& [a, rec] : actors_) n += rec.live;
+    return n;
+  }
+  // The parameter version an actor reported in its last hello (-1: unknown actor).
+  long long actor_version(std::uint32_t actor) const {
+    const auto it = actors_.find(actor);
+    return it == actors_.end() ? -1 : (long long)it->second.reported_version;
+  }
+  long long staged_transitions(std::uint32_t actor) const {
+    const auto it = actors_.find(actor);
+    return it == actors_.end() ? 0 : it->second.staging.staged_transitions();
+  }
+
+ private:
+  struct ActorRecord {
+    std::string routing;
+    std::uint64_t session = 0;
+    bool live = false;
+    std::chrono::steady_clock::time_point last_seen;
+    EpisodeStaging staging;
+    std::int64_t last_committed = -1;  // of this session
+    std::uint64_t reported_version = 0;
+  };
+
+  void handle(const std::string& routing, const zmq::message_t& body) {
+    Kind kind;
+    try {
+      kind = peek_kind(body.data(), body.size());
+    } catch (const DecodeError& e) {
+      reject(routing, nullptr, e.what(), stats_.decode_errors);
+      return;
+    }
+    if (kind == Kind::hello) {
+      Hello h;
+      try {
+        h = decode_hello(body.data(), body.size());
+      } catch (const DecodeError& e) {
+        reject(routing, nullptr, e.what(), stats_.decode_errors);
+        return;
+      }
+      on_hello(routing, h);
+    } else if (kind == Kind::transitions) {
+      TransitionBatch b;
+      try {
+        b = decode_transitions(body.data(), body.size());
+      } catch (const DecodeError& e) {
+        reject(routing, nullptr, e.what(), stats_.decode_errors);
+        return;
+      }
+      on_transitions(routing, std::move(b));
+    } else {
+      reject(routing, nullptr, std::string("a learner does not accept ") + kind_name(std::uint16_t(kind)) + " messages",
+             stats_.decode_errors);
+    }
+  }
+
+  void on_hello(const std::string& routing, const Hello& h) {
+    ++stats_.hellos;
+    std::string why;
+    if (h.state_dim != std::uint32_t(spec_.state_dim) || h.action_dim != std::uint32_t(action_dim_) ||
+        h.cameras.size() != spec_.cameras.size()) {
+      why = "spec mismatch: actor has state_dim " + std::to_string(h.state_dim) + ", action_dim " + std::to_string(h.action_dim) +
+            ", " + std::to_string(h.cameras.size()) + " cameras; learner has " + std::to_string(spec_.state_dim) + ", " +
+            std::to_string(action_dim_) + ", " + std::to_string(spec_.cameras.size());
+    } else {
+      for (std::size_t c = 0; c < h.cameras.size() && why.empty(); ++c)
+        if (h.cameras[c].pixels() != spec_.cameras[c].pixels() || h.cameras[c].channels != spec_.cameras[c].channels)
+          why = "spec mismatch: camera " + std::to_string(c) + " shape differs";
+    }
+    if (why.empty() && (h.param_dtype != dtype_of<T>() || h.layout_hash != layout_hash_))
+      why = std::string("parameter layout mismatch: actor expects ") + dtype_name(std::uint8_t(h.param_dtype)) +
+            " parameters with layout hash " + std::to_string(h.layout_hash) + ", learner publishes " +
+            dtype_name(std::uint8_t(dtype_of<T>())) + " with " + std::to_string(layout_hash_) +
+            " (same network config and policy groups needed)";
+    if (!why.empty()) {
+      reject(routing, &h.actor_id, why, stats_.spec_mismatches);
+      return;
+    }
+    ActorRecord& rec = actors_[h.actor_id];
+    const bool new_session = rec.session != h.actor_session;  // sessions are never 0
+    if (new_session) {
+      rec.staging.drop();  // the old process's partial episode
+      sync_drop_counts();
+      rec.session = h.actor_session;
+      rec.last_committed = -1;
+      ++stats_.actors_joined;
+    }
+    const bool fresh = new_session || !rec.live || rec.routing != routing;
+    rec.routing = routing;
+    rec.live = true;
+    rec.last_seen = std::chrono::steady_clock::now();
+    rec.reported_version = h.have_version;
+    send_ack(routing, h.actor_id, AckStatus::ok, "", rec.last_committed);
+    if (fresh || h.have_version < stats_.version) {
+      if (bytes_version_ != stats_.version || params_bytes_.empty()) encode_current();
+      send_params(rec);
+    }
+  }
+
+  void on_transitions(const std::string& routing, TransitionBatch&& b) {
+    const auto it = actors_.find(b.actor_id);
+    if (it == actors_.end() || !it->second.live || it->second.routing != routing || it->second.session != b.actor_session) {
+      ++stats_.rejected;
+      ++stats_.unregistered;
+      stats_.last_error = "transitions from actor " + std::to_string(b.actor_id) + " on a connection that did not say hello";
+      send_ack(routing, b.actor_id, AckStatus::hello_required, stats_.last_error);
+      return;
+    }
+    ActorRecord& rec = it->second;
+    rec.last_seen = std::chrono::steady_clock::now();
+    try {
+      check_against_spec(b, spec_, action_dim_);
+    } catch (const std::invalid_argument& e) {
+      reject(routing, &b.actor_id, e.what(), stats_.spec_mismatches);
+      return;
+    }
+    const std::uint32_t actor = b.actor_id;
+    switch (rec.staging.accept(std::move(b), rec.last_committed)) {
+      case EpisodeStaging::Outcome::staged:
+        break;
+      case EpisodeStaging::Outcome::duplicate:
+        ++stats_.duplicate_chunks;
+        send_ack(routing, actor, AckStatus::ok, "", rec.last_committed);
+        break;
+      case EpisodeStaging::Outcome::gap:
+        ++stats_.chunk_gaps;
+        break;
+      case EpisodeStaging::Outcome::complete: {
+        const std::uint64_t episode = rec.staging.episode();
+        const CommitCounts c = commit_episode(rec.staging.take(), online_, demo_, config_.bootstrap_into_takeover, obs_, next_obs_);
+        rec.last_committed = std::int64_t(episode);
+        ++stats_.episodes;
+        stats_.env_steps += c.online;
+        stats_.demo_transitions += c.demo;
+        stats_.interventions += c.interventions;
+        send_ack(routing, actor, AckStatus::ok, "", rec.last_committed);
+        break;
+      }
+    }
+    sync_drop_counts();
+  }
+
+  void expire_silent_actors() {
+    const auto now = std::chrono::steady_clock::now();
+    for (auto& [actor, rec] : actors_)
+      if (rec.live && now - rec.last_seen > std::chrono::milliseconds(config_.actor_timeout_ms)) {
+        rec.live = false;
+        rec.staging.drop();
+        ++stats_.actors_timed_out;
+      }
+    sync_drop_counts();
+  }
+
+  void sync_drop_counts() {
+    long long e = 0, t = 0;
+    for (const auto& [a, rec] : actors_) {
+      e += rec.staging.dropped_episodes();
+      t += rec.staging.dropped_transitions();
+    }
+    stats_.dropped_episodes = e;
+    stats_.dropped_transitions = t;
+  }
+
+  void reject(const std::string& routing, const std::uint32_t* actor, const std::string& why, long long& counter) {
+    ++stats_.rejected;
+    ++counter;
+    stats_.last_error = why;
+    send_ack(routing, actor ? *actor : 0, AckStatus::rejected, why);
+  }
+
+  void send_ack(const std::string& routing, std::uint32_t actor, AckStatus status, const std::string& text, std::int64_t committed = -1) {
+    Ack a;
+    a.learner_session = session_;
+    a.actor_id = actor;
+    a.status = status;
+    a.committed_episode = committed;
+    a.latest_version = stats_.version;
+    a.text = text;
+    encode(a, ack_bytes_);
+    zmq::message_t id(routing.data(), routing.size()), body(ack_bytes_.data(), ack_bytes_.size());
+    if (try_send(socket_, id, true)) try_send(socket_, body);
+  }
+
+  void encode_current() {
+    pack_policy(learner_.model().store, config_.groups, blob_);
+    ParamUpdate u;
+    u.learner_session = session_;
+    u.version = stats_.version;
+    u.learner_steps = std::uint64_t(stats_.learner_steps);
+    u.dtype = dtype_of<T>();
+    u.groups = layout_;
+    u.sent_ns = steady_ns();
+    encode_parameters(u, blob_.data(), blob_.size() * sizeof(T), params_bytes_);
+    bytes_version_ = stats_.version;
+  }
+
+  void send_params(ActorRecord& rec) {
+    zmq::message_t id(rec.routing.data(), rec.routing.size());
+    if (!try_send(socket_, id, true)) {
+      ++stats_.param_sends_dropped;
+      return;
+    }
+    // Refresh the send time: the latency measured at the actor is transport only.
+    const std::uint64_t now = steady_ns();
+    std::memcpy(params_bytes_.data() + kHeaderBytes + 24, &now, 8);
+    zmq::message_t body(params_bytes_.data(), params_bytes_.size());
+    if (try_send(socket_, body)) ++stats_.param_sends;
+    else ++stats_.param_sends_dropped;
+  }
+
+  LearnerConfig config_;
+  Rlpd<T>& learner_;
+  ObservationSpec spec_;
+  int action_dim_;
+  ReplayBuffer online_, demo_;
+  zmq::context_t context_;
+  std::unique_ptr<ZapAuthenticator> zap_;
+  zmq::socket_t socket_;
+  std::string endpoint_;
+  std::uint64_t session_;
+  std::vector<GroupLayout> layout_;
+  std::uint64_t layout_hash_ = 0;
+  std::map<std::uint32_t, ActorRecord> actors_;
+  std::vector<T> blob_;
+  std::vector<std::uint8_t> params_bytes_, ack_bytes_;
+  std::uint64_t bytes_version_ = ~std::uint64_t{0};
+  Observation obs_, next_obs_;
+  LearnerStats stats_;
+  RlpdStats stats_last_;
+  AfterLearnerStep after_step_;
+};
+
+}  // namespace cider::fleet

@@ -34,6 +34,7 @@ struct ActorConfig {
   int heartbeat_ms = 500;                    // hello interval once it has
   std::size_t max_pending_episodes = 64;     // kept until acknowledged
   std::size_t max_message_bytes = 256u << 20;
+  int receive_hwm = 4;                       // queued incoming messages: an actor needs only the newest parameters
   CurveConfig curve;
   std::vector<std::string> groups = default_policy_groups();
 };
@@ -78,6 +79,7 @@ class FleetActor {
     socket_.set(zmq::sockopt::linger, 0);
     socket_.set(zmq::sockopt::immediate, 1);  // no queueing towards a learner that is not there: we resend
     socket_.set(zmq::sockopt::maxmsgsize, std::int64_t(config_.max_message_bytes));
+    socket_.set(zmq::sockopt::rcvhwm, config_.receive_hwm);
     socket_.set(zmq::sockopt::reconnect_ivl, 100);
     socket_.set(zmq::sockopt::reconnect_ivl_max, 1000);
     if (config_.curve.enabled()) {

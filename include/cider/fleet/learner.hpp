@@ -180,6 +180,11 @@ class FleetLearner {
     const auto it = actors_.find(actor);
     return it == actors_.end() ? -1 : (long long)it->second.reported_version;
   }
+  // Parameter sends to this actor dropped because its queue was full or it was gone.
+  long long sends_dropped(std::uint32_t actor) const {
+    const auto it = actors_.find(actor);
+    return it == actors_.end() ? 0 : it->second.sends_dropped;
+  }
   long long staged_transitions(std::uint32_t actor) const {
     const auto it = actors_.find(actor);
     return it == actors_.end() ? 0 : it->second.staging.staged_transitions();
@@ -194,6 +199,7 @@ class FleetLearner {
     EpisodeStaging staging;
     std::int64_t last_committed = -1;  // of this session
     std::uint64_t reported_version = 0;
+    long long sends_dropped = 0;
   };
 
   void handle(const std::string& routing, const zmq::message_t& body) {
@@ -372,14 +378,19 @@ class FleetLearner {
     zmq::message_t id(rec.routing.data(), rec.routing.size());
     if (!try_send(socket_, id, true)) {
       ++stats_.param_sends_dropped;
+      ++rec.sends_dropped;
       return;
     }
     // Refresh the send time: the latency measured at the actor is transport only.
     const std::uint64_t now = steady_ns();
     std::memcpy(params_bytes_.data() + kHeaderBytes + 24, &now, 8);
     zmq::message_t body(params_bytes_.data(), params_bytes_.size());
-    if (try_send(socket_, body)) ++stats_.param_sends;
-    else ++stats_.param_sends_dropped;
+    if (try_send(socket_, body)) {
+      ++stats_.param_sends;
+    } else {
+      ++stats_.param_sends_dropped;
+      ++rec.sends_dropped;
+    }
   }
 
   LearnerConfig config_;

@@ -1,0 +1,399 @@
+// Actors and a learner on loopback TCP: transitions into the buffers with the trainer's rules,
+// parameter versions back; malformed and mismatched messages counted; an actor killed mid-episode
+// (SIGKILL of a child process) and restarted; the learner restarted; a slow actor; CurveZMQ.
+// Every wait is bounded (a few seconds at most).
+#include <doctest/doctest.h>
+
+#include "../test_util.hpp"
+#include "cider/env/point_reach.hpp"
+#include "cider/fleet/actor.hpp"
+#include "cider/fleet/learner.hpp"
+
+#include <poll.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <thread>
+
+using namespace cider;
+using namespace cider::fleet;
+
+namespace {
+
+RlpdConfig small_rlpd(int width = 16) {
+  RlpdConfig c;
+  c.model.trunk_features = width;
+  c.model.actor_trunk.hidden = {width, width};
+  c.model.critic_mlp.hidden = {width, width};
+  c.batch_size = 16;
+  c.target_entropy = -1.0;
+  return c;
+}
+
+struct Setup {
+  PointReach env{point_reach_task(0, 3)};
+  PointReachOperator op{env, 100};
+  RlpdConfig rlpd;
+  Rlpd<float> learner;
+  explicit Setup(int width = 16, std::uint64_t seed = 1) : rlpd(small_rlpd(width)), learner(env.observation_spec(), env.action_dim(), rlpd, seed) {
+    env.set_operator(&op);
+  }
+  LearnerConfig learner_config(const std::string& endpoint = "tcp://127.0.0.1:*") const {
+    LearnerConfig c;
+    c.endpoint = endpoint;
+    c.publish_every = 2;
+    c.online_capacity = 5000;
+    c.demo_capacity = 5000;
+    return c;
+  }
+  std::unique_ptr<FleetActor<float>> actor(const std::string& endpoint, std::uint32_t id, std::uint32_t chunk = 8,
+                                           const CurveConfig& curve = {}) const {
+    ActorConfig c;
+    c.endpoint = endpoint;
+    c.actor_id = id;
+    c.chunk = chunk;
+    c.heartbeat_ms = 200;
+    c.curve = curve;
+    return std::make_unique<FleetActor<float>>(c, env.observation_spec(), env.action_dim(), rlpd.model, 7);
+  }
+};
+
+using Clock = std::chrono::steady_clock;
+
+// Polls the learner and the actors until pred() holds or `seconds` pass; returns pred().
+template <class Pred>
+bool pump(FleetLearner<float>* learner, const std::vector<FleetActor<float>*>& actors, Pred pred, double seconds = 5) {
+  const auto until = Clock::now() + std::chrono::duration<double>(seconds);
+  while (!pred()) {
+    if (Clock::now() > until) return false;
+    if (learner) learner->poll(1);
+    else std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    for (FleetActor<float>* a : actors) a->poll();
+  }
+  return true;
+}
+
+// Runs the policy with the env's operator for at most max_steps steps (the whole episode if
+// negative), recording every transition; returns the steps taken.
+int run_episode(FleetActor<float>& a, Env& env, std::uint64_t seed, int max_steps = -1, int* interventions = nullptr) {
+  Observation obs = env.reset(seed);
+  int steps = 0;
+  for (bool done = false; !done && (max_steps < 0 || steps < max_steps);) {
+    a.poll();
+    const Vector action = a.act(obs, false).cast<float>();
+    const StepResult s = env.step(action);
+    a.record(obs, s);
+    if (interventions && s.intervened) ++*interventions;
+    done = s.terminated || s.truncated;
+    obs = s.observation;
+    ++steps;
+  }
+  return steps;
+}
+
+bool same_policy(const ParamStore<float>& a, const ParamStore<float>& b) {
+  for (const std::string& g : default_policy_groups())
+    if (a.values(a.require_group(g)) != b.values(b.require_group(g))) return false;
+  return true;
+}
+
+std::string port_of(const std::string& endpoint) { return endpoint.substr(endpoint.rfind(':') + 1); }
+
+}  // namespace
+
+TEST_CASE("an actor streams episodes to the learner and acts with the versions it publishes") {
+  Setup s;
+  FleetLearner<float> fleet(s.learner_config(), s.learner);
+  auto actor = s.actor(fleet.endpoint(), 1);
+  REQUIRE(pump(&fleet, {actor.get()}, [&] { return actor->connected() && fleet.live_actors() == 1; }));
+  int steps = 0, interventions = 0;
+  for (int e = 0; e < 3; ++e) steps += run_episode(*actor, s.env, 10 + e, -1, &interventions);
+  REQUIRE(pump(&fleet, {actor.get()}, [&] { return fleet.stats().episodes == 3; }));
+  CHECK(fleet.stats().env_steps == steps);
+  CHECK(fleet.online().size() == steps);
+  CHECK(fleet.stats().interventions == interventions);
+  CHECK(fleet.demo().size() == interventions);  // interventions into both buffers
+  CHECK(fleet.stats().rejected == 0);
+  CHECK(pump(&fleet, {actor.get()}, [&] { return actor->pending_episodes() == 0; }));  // acknowledged
+
+  for (int i = 0; i < 6; ++i) REQUIRE(fleet.step());
+  CHECK(fleet.stats().learner_steps == 6);
+  CHECK(fleet.stats().version == 3);  // every 2 steps
+  REQUIRE(pump(&fleet, {actor.get()}, [&] { return actor->param_version() == 3; }));
+  CHECK(same_policy(actor->model().store, s.learner.model().store));
+  // the actor's action is the learner's policy's action
+  PolicyRunner<float> reference(s.learner.model().encoder, s.learner.model().policy, s.learner.model().store);
+  const Observation& obs = s.env.reset(3);
+  CHECK((actor->act(obs, true) - reference.act(obs, true)).norm() < 1e-6f);
+  CHECK(fleet.stats().param_sends_dropped == 0);
+}
+
+TEST_CASE("malformed, mismatched and unannounced messages are rejected, counted and answered") {
+  Setup s;
+  FleetLearner<float> fleet(s.learner_config(), s.learner);
+  zmq::context_t ctx(1);
+  zmq::socket_t raw(ctx, zmq::socket_type::dealer);
+  raw.set(zmq::sockopt::linger, 0);
+  raw.connect(fleet.endpoint());
+  const auto send = [&](const std::vector<std::uint8_t>& bytes) { raw.send(zmq::buffer(bytes), zmq::send_flags::none); };
+  const auto answer = [&]() -> Ack {
+    zmq::message_t m;
+    zmq::pollitem_t item{raw.handle(), 0, ZMQ_POLLIN, 0};
+    const auto until = Clock::now() + std::chrono::seconds(3);
+    while (Clock::now() < until) {
+      fleet.poll(1);
+      if (zmq::poll(&item, 1, std::chrono::milliseconds(1)) > 0 && raw.recv(m)) return decode_ack(m.data(), m.size());
+    }
+    FAIL("no answer from the learner");
+    return {};
+  };
+
+  send({1, 2, 3});
+  Ack a = answer();
+  CHECK(a.status == AckStatus::rejected);
+  CHECK(test::contains(a.text, "truncated"));
+  CHECK(fleet.stats().decode_errors == 1);
+
+  Hello h;
+  h.actor_id = 5;
+  h.actor_session = 42;
+  h.state_dim = 6;
+  h.action_dim = 2;
+  std::vector<std::uint8_t> bytes;
+  encode(h, bytes);
+  bytes[4] = 9;  // schema 9
+  send(bytes);
+  a = answer();
+  CHECK(test::contains(a.text, "schema 9"));
+  CHECK(fleet.stats().decode_errors == 2);
+
+  h.state_dim = 7;
+  encode(h, bytes);
+  send(bytes);
+  a = answer();
+  CHECK(a.status == AckStatus::rejected);
+  CHECK(test::contains(a.text, "spec mismatch: actor has state_dim 7"));
+  CHECK(fleet.stats().spec_mismatches == 1);
+
+  h.state_dim = 6;
+  h.layout_hash = 1;
+  encode(h, bytes);
+  send(bytes);
+  a = answer();
+  CHECK(test::contains(a.text, "parameter layout mismatch"));
+  CHECK(fleet.stats().spec_mismatches == 2);
+
+  TransitionBatch b;
+  b.reserve_for(s.env.observation_spec(), 2, 1);
+  b.actor_id = 5;
+  b.actor_session = 42;
+  b.count = 1;
+  b.flag[0] = flags::truncated | flags::episode_end;
+  encode(b, bytes);
+  send(bytes);
+  a = answer();
+  CHECK(a.status == AckStatus::hello_required);
+  CHECK(fleet.stats().unregistered == 1);
+  CHECK(fleet.stats().rejected == 5);
+  CHECK(fleet.online().size() == 0);  // nothing written
+
+  // the learner goes on serving a proper actor
+  auto actor = s.actor(fleet.endpoint(), 1);
+  const int steps = run_episode(*actor, s.env, 1);
+  REQUIRE(pump(&fleet, {actor.get()}, [&] { return fleet.stats().episodes == 1; }));
+  CHECK(fleet.online().size() == steps);
+}
+
+TEST_CASE("an actor killed mid-episode: the learner goes on, the partial episode is dropped, a restarted actor rejoins") {
+  Setup s;
+  LearnerConfig lc = s.learner_config();
+  lc.actor_timeout_ms = 400;
+  FleetLearner<float> fleet(lc, s.learner);
+  const std::string endpoint = fleet.endpoint();
+  int pipe_fd[2];
+  REQUIRE(::pipe(pipe_fd) == 0);
+  const pid_t child = ::fork();
+  REQUIRE(child >= 0);
+  if (child == 0) {  // the actor process: one whole episode, then part of one, then it waits to be killed
+    int code = 0;
+    try {
+      ::close(pipe_fd[0]);
+      Setup cs;
+      auto actor = cs.actor(endpoint, 1, 4);
+      while (!actor->connected()) actor->poll_wait(5);
+      int full = run_episode(*actor, cs.env, 1);
+      const int partial = run_episode(*actor, cs.env, 2, 10);  // 10 steps of an episode that lasts longer
+      while (actor->pending_episodes() > 1) actor->poll_wait(5);  // the full one acknowledged
+      int msg[2] = {full, partial};
+      if (::write(pipe_fd[1], msg, sizeof msg) != sizeof msg) code = 2;
+      for (;;) actor->poll_wait(100);
+    } catch (...) {
+      code = 1;
+    }
+    ::_exit(code);
+  }
+  ::close(pipe_fd[1]);
+  int msg[2] = {0, 0};
+  bool got = false;
+  const auto until = Clock::now() + std::chrono::seconds(10);
+  while (!got && Clock::now() < until) {
+    fleet.poll(1);
+    pollfd p{pipe_fd[0], POLLIN, 0};
+    if (::poll(&p, 1, 0) > 0) got = ::read(pipe_fd[0], msg, sizeof msg) == sizeof msg;
+  }
+  ::close(pipe_fd[0]);
+  const auto kill_child = [&] {
+    ::kill(child, SIGKILL);
+    int status = 0;
+    ::waitpid(child, &status, 0);
+  };
+  if (!got) kill_child();
+  REQUIRE(got);
+  const int full = msg[0], partial = msg[1];
+  REQUIRE(partial == 10);
+  // two 4-transition chunks of the partial episode are staged, not stored
+  REQUIRE(pump(&fleet, {}, [&] { return fleet.staged_transitions(1) == 8; }));
+  CHECK(fleet.online().size() == full);
+  kill_child();
+
+  // the learner goes on: learner steps and publishing without the actor
+  for (int i = 0; i < 4; ++i) CHECK(fleet.step());
+  REQUIRE(pump(&fleet, {}, [&] { return fleet.stats().actors_timed_out == 1; }));
+  CHECK(fleet.stats().dropped_episodes == 1);
+  CHECK(fleet.stats().dropped_transitions == 8);
+  CHECK(fleet.online().size() == full);  // never half-stored
+  CHECK(fleet.live_actors() == 0);
+
+  // a restarted actor with the same id rejoins (a new session) and is served
+  auto again = s.actor(endpoint, 1, 4);
+  REQUIRE(pump(&fleet, {again.get()}, [&] { return again->connected() && again->param_version() == fleet.stats().version; }));
+  CHECK(fleet.stats().actors_joined == 2);
+  const int steps = run_episode(*again, s.env, 3);
+  REQUIRE(pump(&fleet, {again.get()}, [&] { return fleet.stats().episodes == 2; }));
+  CHECK(fleet.online().size() == full + steps);
+}
+
+TEST_CASE("a restarted actor replaces its old session: the old partial episode is dropped at once") {
+  Setup s;
+  FleetLearner<float> fleet(s.learner_config(), s.learner);
+  auto first = s.actor(fleet.endpoint(), 2, 4);
+  REQUIRE(pump(&fleet, {first.get()}, [&] { return first->connected(); }));
+  run_episode(*first, s.env, 2, 9);  // two chunks sent, one transition kept back
+  REQUIRE(pump(&fleet, {first.get()}, [&] { return fleet.staged_transitions(2) == 8; }));
+  first.reset();  // the process is gone (its socket closed without a goodbye)
+  auto second = s.actor(fleet.endpoint(), 2, 4);
+  REQUIRE(pump(&fleet, {second.get()}, [&] { return second->connected(); }));
+  CHECK(fleet.stats().dropped_episodes == 1);
+  CHECK(fleet.stats().dropped_transitions == 8);
+  CHECK(fleet.online().size() == 0);
+}
+
+TEST_CASE("the learner restarted: the actor keeps acting with its last parameters, reconnects and resends") {
+  Setup s;
+  std::string endpoint;
+  auto fleet = std::make_unique<FleetLearner<float>>(s.learner_config(), s.learner);
+  endpoint = "tcp://127.0.0.1:" + port_of(fleet->endpoint());
+  auto actor = s.actor(endpoint, 1);
+  run_episode(*actor, s.env, 1);
+  REQUIRE(pump(fleet.get(), {actor.get()}, [&] { return fleet->stats().episodes == 1; }));
+  for (int i = 0; i < 4; ++i) fleet->step();
+  REQUIRE(pump(fleet.get(), {actor.get()}, [&] { return actor->param_version() == 2; }));
+  const ParamStore<float> before = actor->model().store;
+  const std::uint64_t old_session = actor->learner_session();
+  fleet.reset();  // the learner process is gone
+
+  // the control loop goes on with the last parameters; the episode waits in the actor
+  const int steps = run_episode(*actor, s.env, 2);
+  CHECK(actor->param_version() == 2);
+  CHECK(same_policy(actor->model().store, before));
+  CHECK(actor->pending_episodes() == 1);
+
+  // a new learner (other initial parameters) on the same address
+  Rlpd<float> other(s.env.observation_spec(), s.env.action_dim(), s.rlpd, 99);
+  LearnerConfig lc = s.learner_config(endpoint);
+  FleetLearner<float> restarted(lc, other);
+  REQUIRE(pump(&restarted, {actor.get()}, [&] { return restarted.stats().episodes == 1; }, 8));
+  CHECK(restarted.online().size() == steps);
+  CHECK(actor->learner_session() != old_session);
+  CHECK(actor->stats().learner_changes >= 1);
+  REQUIRE(pump(&restarted, {actor.get()}, [&] { return same_policy(actor->model().store, other.model().store); }));
+  CHECK(actor->param_version() == 0);  // the new learner's initial version
+  CHECK(pump(&restarted, {actor.get()}, [&] { return actor->pending_episodes() == 0; }));
+}
+
+TEST_CASE("a slow actor does not stall the learner, and catches up when it polls again") {
+  Setup s(256);  // ~0.5 MB of parameters per update: a stalled reader's queues fill quickly
+  LearnerConfig lc = s.learner_config();
+  FleetLearner<float> fleet(lc, s.learner);
+  auto fast = s.actor(fleet.endpoint(), 1);
+  auto slow = s.actor(fleet.endpoint(), 2);
+  REQUIRE(pump(&fleet, {fast.get(), slow.get()}, [&] { return fast->connected() && slow->connected() && fleet.live_actors() == 2; }));
+  REQUIRE(pump(&fleet, {fast.get(), slow.get()}, [&] { return slow->param_version() == 0 && slow->stats().params_applied == 1; }));
+  // 200 broadcasts while `slow` never reads its socket
+  const auto start = Clock::now();
+  for (int i = 0; i < 200; ++i) {
+    fleet.publish();
+    fleet.poll(0);
+    fast->poll();
+  }
+  const double seconds = std::chrono::duration<double>(Clock::now() - start).count();
+  MESSAGE("200 broadcasts with a stalled actor: " << seconds << " s, " << fleet.sends_dropped(2) << " sends to it dropped, "
+                                                   << fleet.sends_dropped(1) << " to the polling one");
+  CHECK(seconds < 5.0);
+  CHECK(fleet.sends_dropped(2) > 100);  // most updates to the stalled actor were dropped, not waited for
+  REQUIRE(pump(&fleet, {fast.get()}, [&] { return fast->param_version() == 200; }));
+  // the slow actor polls again: it applies the newest it has and is brought up to date by its heartbeat
+  REQUIRE(pump(&fleet, {fast.get(), slow.get()}, [&] { return slow->param_version() == 200; }));
+  CHECK(slow->stats().params_applied < 200);
+  CHECK(same_policy(slow->model().store, s.learner.model().store));
+}
+
+TEST_CASE("CurveZMQ: only actors with an authorised key reach the learner") {
+  if (!curve_available()) {
+    MESSAGE("this libzmq has no CURVE support: skipped");
+    return;
+  }
+  test::TempDir dir("fleet-curve");
+  const auto key = [&](const std::string& n) { return (dir / n).string(); };
+  write_curve_keypair(key("learner.key"), key("learner.key_secret"));
+  write_curve_keypair(key("robot.key"), key("robot.key_secret"));
+  write_curve_keypair(key("intruder.key"), key("intruder.key_secret"));
+  {
+    std::ofstream out(key("authorized_keys"));
+    out << "# the robots allowed to feed this learner\n" << read_curve_key(key("robot.key")) << "  robot-1\n";
+  }
+  CHECK((std::filesystem::status(key("learner.key_secret")).permissions() & std::filesystem::perms::others_read) ==
+        std::filesystem::perms::none);
+  Setup s;
+  LearnerConfig lc = s.learner_config();
+  lc.curve.public_key_file = key("learner.key");
+  lc.curve.secret_key_file = key("learner.key_secret");
+  lc.curve.authorized_keys_file = key("authorized_keys");
+  FleetLearner<float> fleet(lc, s.learner);
+
+  CurveConfig robot{key("robot.key"), key("robot.key_secret"), key("learner.key"), ""};
+  CurveConfig intruder{key("intruder.key"), key("intruder.key_secret"), key("learner.key"), ""};
+  auto good = s.actor(fleet.endpoint(), 1, 8, robot);
+  auto bad = s.actor(fleet.endpoint(), 2, 8, intruder);
+  auto plain = s.actor(fleet.endpoint(), 3);
+  REQUIRE(pump(&fleet, {good.get(), bad.get(), plain.get()}, [&] { return good->connected() && fleet.stats().zap_denied > 0; }));
+  const int steps = run_episode(*good, s.env, 1);
+  run_episode(*bad, s.env, 2);
+  run_episode(*plain, s.env, 3);
+  REQUIRE(pump(&fleet, {good.get(), bad.get(), plain.get()}, [&] { return fleet.stats().episodes == 1; }));
+  pump(&fleet, {good.get(), bad.get(), plain.get()}, [] { return false; }, 0.5);  // give the others every chance
+  CHECK(fleet.live_actors() == 1);
+  CHECK(fleet.stats().episodes == 1);
+  CHECK(fleet.online().size() == steps);
+  CHECK(!bad->connected());
+  CHECK(!plain->connected());
+  CHECK(bad->stats().params_applied == 0);
+  CHECK(plain->stats().params_applied == 0);
+  CHECK(good->stats().params_applied >= 1);
+
+  const std::string bad_key = key("short.key");
+  std::ofstream(bad_key) << "tooshort\n";
+  CHECK_THROWS_WITH_AS(read_curve_key(bad_key), doctest::Contains("short.key': expected one 40-character Z85 key, found 8"),
+                       std::runtime_error);
+}

@@ -8,3 +8,8 @@ foreach(source ${CIDER_BENCH_SOURCES})
   add_executable(${name} ${source})
   target_link_libraries(${name} PRIVATE cider::cider cider_local_flags benchmark::benchmark)
 endforeach()
+
+# The fleet layer's loopback benchmark: a plain program (it forks actor processes), not Google Benchmark.
+if(TARGET cider::fleet)
+  add_subdirectory(fleet)
+endif()

@@ -35,6 +35,11 @@ struct ActorConfig {
   std::size_t max_pending_episodes = 64;     // kept until acknowledged
   std::size_t max_message_bytes = 256u << 20;
   int receive_hwm = 4;                       // queued incoming messages: an actor needs only the newest parameters
+  // Bounded staleness (0: off). begin_episode() waits, up to max_wait_ms, while the actor has
+  // taken this many policy steps since its newest parameters arrived: a simulated actor then
+  // cannot outrun the learner (a real robot, paced by its control rate, leaves it off).
+  long long max_steps_per_version = 0;
+  int max_wait_ms = 5000;
   CurveConfig curve;
   std::vector<std::string> groups = default_policy_groups();
 };
@@ -52,6 +57,7 @@ struct ActorStats {
   long long messages_rejected = 0;     // could not be decoded
   long long acks = 0, rejections = 0;
   long long learner_changes = 0;       // acks from a new learner session
+  long long stale_timeouts = 0;        // begin_episode() gave up waiting for newer parameters
   std::uint64_t last_param_latency_ns = 0;  // learner's send to this actor's apply, same machine's clock
   std::string last_error;
 };
@@ -129,7 +135,23 @@ class FleetActor {
                                     (s.truncated ? flags::truncated : 0) | (end ? flags::episode_end : 0) |
                                     (demonstration ? flags::demonstration : 0));
     staging_.count = i + 1;
+    if (!demonstration) ++steps_since_version_;
     if (end || staging_.count == config_.chunk) flush(end);
+  }
+
+  // Call before an episode: with max_steps_per_version set, waits (polling) until parameters
+  // newer than max_steps_per_version steps arrive, or max_wait_ms pass. Returns false on a timeout.
+  bool begin_episode() {
+    if (config_.max_steps_per_version <= 0 || steps_since_version_ < config_.max_steps_per_version) return true;
+    const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(config_.max_wait_ms);
+    while (steps_since_version_ >= config_.max_steps_per_version && !stop_) {
+      if (std::chrono::steady_clock::now() > until) {
+        ++stats_.stale_timeouts;
+        return false;
+      }
+      poll_wait(1);
+    }
+    return true;
   }
 
   // Non-blocking: handles every waiting ack and parameter update (only the newest update is
@@ -176,6 +198,7 @@ class FleetActor {
   bool connected() const { return acknowledged_; }  // has heard from a learner
   bool stop_requested() const { return stop_; }
   std::uint64_t episode() const { return episode_; }
+  long long steps_since_version() const { return steps_since_version_; }
   std::size_t pending_episodes() const { return pending_.size(); }
   const ActorStats& stats() const { return stats_; }
   const ActorConfig& config() const { return config_; }
@@ -292,6 +315,7 @@ class FleetActor {
       apply_policy_update(u, model_.store, config_.groups);
       version_ = u.version;
       param_session_ = u.learner_session;
+      steps_since_version_ = 0;
       ++stats_.params_applied;
       const std::uint64_t now = steady_ns();
       stats_.last_param_latency_ns = now > u.sent_ns ? now - u.sent_ns : 0;
@@ -320,6 +344,7 @@ class FleetActor {
   std::uint64_t layout_hash_ = 0;
   std::uint64_t episode_ = 0;
   std::uint32_t chunk_index_ = 0;
+  long long steps_since_version_ = 0;
   TransitionBatch staging_;
   std::deque<Pending> pending_;
   std::vector<std::uint8_t> hello_bytes_;

@@ -1,0 +1,342 @@
+// One task's human-in-the-loop RLPD run split into a learner process and N actor processes that
+// talk over ZeroMQ (cider::fleet). The learner stores the actors' episodes, runs learner steps,
+// publishes parameters and evaluates; each actor runs the task's environment with the scripted
+// operator attached, acting with the newest parameters it has.
+//
+//   cider_fleet run --suite point_reach --task 0 --actors 2 --steps 4000 --out runs/fleet-pr
+//   cider_fleet run --suite bullet --task 0 --actors 1 --preset quick --out runs/fleet-socket
+//   cider_fleet learner --endpoint tcp://0.0.0.0:5557 ...   (actors started elsewhere)
+//   cider_fleet actor --endpoint tcp://learner-host:5557 --id 3 ...
+//   cider_fleet keygen --out keys --name robot1              (CurveZMQ key pair)
+//
+// `run` starts the actors itself (this binary, subcommand `actor`) on loopback. Actor 0 records
+// the operator's demonstrations first, as the single-process trainer does. The run ends when the
+// learner has stored --steps online transitions; the learner then tells the actors to stop and
+// writes <out>/fleet_report.json (wall time, env and learner steps, curve, transport counters).
+#include "cider/eval/evaluate.hpp"
+#include "cider/fleet/fleet.hpp"
+#include "suites.hpp"
+
+#include <CLI/CLI.hpp>
+
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <thread>
+
+namespace {
+
+using namespace cider;
+using Clock = std::chrono::steady_clock;
+
+struct Options {
+  std::string suite = "point_reach";
+  int tasks = 3;
+  int task = 0;
+  std::string preset = "paper";
+  std::uint64_t seed = 1;
+  long long steps = 0;  // 0: the preset's
+  int actors = 1;
+  std::string endpoint = "tcp://127.0.0.1:5557";
+  double ratio = 1.0;   // at most this many learner steps per stored env step
+  long long publish_every = 10;
+  int chunk = 50;
+  int demonstrations = 15;
+  long long eval_interval = 0;  // 0: the preset's
+  int eval_episodes = 20;
+  std::string out;
+  std::uint32_t id = 0;
+  long long lag = -1;   // actor: max_steps_per_version (-1: derived by `run`; 0: off)
+  fleet::CurveConfig curve;
+};
+
+// The staleness bound that lets N actors take publish_every / ratio env steps per version in all,
+// so that the learner keeps up with `ratio` learner steps per env step (see ActorConfig).
+long long derived_lag(const Options& o) {
+  if (o.ratio <= 0) return 0;
+  return std::max(1LL, (long long)std::ceil(double(o.publish_every) / (o.ratio * std::max(1, o.actors))));
+}
+
+RlpdConfig rlpd_config(const Options& o, const SuiteInfo& info) {
+  RlpdConfig c;
+  c.target_entropy = info.target_entropy;
+  c.bc_weight = info.bc_weight;
+  if (o.preset == "quick") {  // as cider_continual's quick preset
+    c.batch_size = 128;
+    c.model.trunk_features = 64;
+    c.model.actor_trunk.hidden = {64, 64};
+    c.model.critic_mlp.hidden = {64, 64};
+  } else if (o.preset != "paper") {
+    throw std::invalid_argument("--preset: expected paper or quick, found '" + o.preset + "'");
+  }
+  return c;
+}
+
+long long budget(const Options& o, const SuiteInfo& info) { return o.steps > 0 ? o.steps : o.preset == "quick" ? info.quick_budget : 30000; }
+
+struct Task {
+  Suite suite;
+  Env* env;
+  Operator* op;
+  std::string name;
+};
+Task make_task(const Options& o) {
+  Task t{make_suite(o.suite, o.suite == "point_reach" ? o.tasks : 6, ""), nullptr, nullptr, ""};
+  if (o.task < 0 || o.task >= int(t.suite.envs.size()))
+    throw std::invalid_argument("--task: expected 0.." + std::to_string(t.suite.envs.size() - 1) + ", found " + std::to_string(o.task));
+  t.env = t.suite.envs[std::size_t(o.task)].get();
+  t.op = t.suite.operators[std::size_t(o.task)].get();
+  t.name = t.suite.names[std::size_t(o.task)];
+  return t;
+}
+
+// ------------------------------------------------------------------------------------------------
+// actor process
+
+int run_actor(const Options& o) {
+  Task task = make_task(o);
+  const RlpdConfig rc = rlpd_config(o, task.suite.info);
+  fleet::ActorConfig ac;
+  ac.endpoint = o.endpoint;
+  ac.actor_id = o.id;
+  ac.chunk = std::uint32_t(o.chunk);
+  ac.curve = o.curve;
+  ac.max_steps_per_version = o.lag;
+  fleet::FleetActor<float> actor(ac, task.env->observation_spec(), task.env->action_dim(), rc.model, o.seed);
+  auto last_contact = Clock::now();
+  long long heard = 0;
+  // false once the run is over, or the learner has been silent for a minute (this process gives up).
+  const auto alive = [&] {
+    actor.poll();
+    const long long now_heard = actor.stats().acks + actor.stats().params_applied;
+    if (now_heard != heard) {
+      heard = now_heard;
+      last_contact = Clock::now();
+    }
+    return !actor.stop_requested() && Clock::now() - last_contact < std::chrono::seconds(60);
+  };
+  while (!actor.connected() && alive()) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  const std::uint64_t stream = 1000003ULL * (o.id + 1);
+  if (o.id == 0) {  // the operator's demonstrations, as OnlineTrainer::collect_demonstrations
+    task.env->set_operator(nullptr);
+    for (int d = 0; d < o.demonstrations && alive(); ++d) {
+      const std::uint64_t s = derive_seed(o.seed, seed_streams::demonstration, std::uint64_t(d));
+      Observation obs = task.env->reset(s);
+      task.op->on_reset(obs, s);
+      for (bool done = false; !done;) {
+        const std::optional<Vector> a = task.op->demonstrate(obs);
+        if (!a) throw std::invalid_argument("the operator cannot demonstrate");
+        const StepResult r = task.env->step(*a);
+        actor.record(obs, r, true);
+        done = r.terminated || r.truncated;
+        obs = r.observation;
+      }
+    }
+  }
+  task.env->set_operator(task.op);
+  for (std::uint64_t e = 0; alive(); ++e) {
+    actor.begin_episode();
+    actor.seed_policy(derive_seed(o.seed, seed_streams::policy, stream + e));
+    Observation obs = task.env->reset(derive_seed(o.seed, seed_streams::training, stream + e));
+    for (bool done = false; !done;) {
+      actor.poll();
+      const StepResult r = task.env->step(actor.act(obs, false).cast<float>());
+      actor.record(obs, r);
+      done = r.terminated || r.truncated;
+      obs = r.observation;
+    }
+  }
+  const fleet::ActorStats& s = actor.stats();
+  std::cerr << "[actor " << o.id << "] episodes " << s.episodes_recorded << ", parameters applied " << s.params_applied
+            << " (last version " << actor.param_version() << "), send failures " << s.send_failures << ", resent episodes "
+            << s.episodes_resent << (actor.stop_requested() ? "" : ", gave up: no learner for 60 s") << "\n";
+  return actor.stop_requested() ? 0 : 3;
+}
+
+// ------------------------------------------------------------------------------------------------
+// learner process
+
+std::vector<pid_t> spawn_actors(const Options& o, const std::string& endpoint, char** argv) {
+  std::vector<pid_t> pids;
+  for (int i = 0; i < o.actors; ++i) {
+    std::vector<std::string> args = {"/proc/self/exe", "actor", "--endpoint", endpoint, "--id", std::to_string(i),
+                                     "--suite", o.suite, "--tasks", std::to_string(o.tasks), "--task", std::to_string(o.task),
+                                     "--preset", o.preset, "--seed", std::to_string(o.seed), "--chunk", std::to_string(o.chunk),
+                                     "--demonstrations", std::to_string(o.demonstrations), "--lag",
+                                     std::to_string(o.lag < 0 ? derived_lag(o) : o.lag)};
+    const pid_t pid = ::fork();
+    if (pid < 0) throw std::runtime_error("fork failed");
+    if (pid == 0) {
+      std::vector<char*> cargs;
+      for (std::string& a : args) cargs.push_back(a.data());
+      cargs.push_back(nullptr);
+      ::execv("/proc/self/exe", cargs.data());
+      std::perror("execv");
+      ::_exit(127);
+    }
+    pids.push_back(pid);
+  }
+  (void)argv;
+  return pids;
+}
+
+int run_learner(const Options& o, char** argv, bool spawn) {
+  Task task = make_task(o);
+  const RlpdConfig rc = rlpd_config(o, task.suite.info);
+  const long long steps = budget(o, task.suite.info);
+  const long long eval_interval = o.eval_interval > 0 ? o.eval_interval : std::max(1LL, steps / 10);
+  Rlpd<float> learner(task.env->observation_spec(), task.env->action_dim(), rc, o.seed);
+  fleet::LearnerConfig lc;
+  lc.endpoint = o.endpoint;
+  lc.publish_every = o.publish_every;
+  lc.max_learner_steps_per_env_step = o.ratio;
+  lc.curve = o.curve;
+  fleet::FleetLearner<float> fleet(lc, learner);
+  std::cerr << "[" << task.name << "] learner on " << fleet.endpoint() << ", " << o.actors << " actor(s), " << steps
+            << " env steps, at most " << o.ratio << " learner step(s) per env step\n";
+  const auto start = Clock::now();
+  const std::vector<pid_t> pids = spawn ? spawn_actors(o, fleet.endpoint(), argv) : std::vector<pid_t>{};
+  PolicyRunner<float> runner(learner.model().encoder, learner.model().policy, learner.model().store);
+  json curve = json::array();
+  const auto evaluate_now = [&] {
+    const EvalResult r = evaluate(*task.env, [&](const Observation& ob) { return Vector(runner.act(ob, true).cast<float>()); },
+                                  o.eval_episodes, derive_seed(o.seed, seed_streams::evaluation, curve.size()));
+    curve.push_back({fleet.stats().env_steps, r.success_rate()});
+    return r.success_rate();
+  };
+  const auto seconds = [&] { return std::chrono::duration<double>(Clock::now() - start).count(); };
+  double eval_seconds = 0;
+  long long next_eval = eval_interval;
+  while (fleet.stats().env_steps < steps) {
+    fleet.poll(0);
+    if (!fleet.step()) fleet.poll(2);
+    if (fleet.stats().env_steps >= next_eval) {
+      const auto t0 = Clock::now();
+      const double success = evaluate_now();
+      eval_seconds += std::chrono::duration<double>(Clock::now() - t0).count();
+      const fleet::LearnerStats& s = fleet.stats();
+      std::cerr << std::fixed << std::setprecision(3) << "[" << task.name << "] step " << s.env_steps << "/" << steps << " episodes "
+                << s.episodes << " learner steps " << s.learner_steps << " version " << s.version << " eval " << success
+                << " | interventions " << s.interventions << " | actors " << fleet.live_actors() << " | " << std::setprecision(1)
+                << seconds() << " s\n";
+      while (next_eval <= s.env_steps) next_eval += eval_interval;
+    }
+  }
+  const double train_seconds = seconds();
+  fleet.publish();
+  fleet.broadcast_stop();
+  // let the stop reach every actor, then collect them (killed after 10 s)
+  const auto until = Clock::now() + std::chrono::seconds(10);
+  std::vector<int> exit_codes;
+  for (pid_t pid : pids) {
+    int status = 0;
+    while (::waitpid(pid, &status, WNOHANG) == 0) {
+      fleet.poll(5);
+      if (Clock::now() > until) {
+        ::kill(pid, SIGTERM);
+        ::waitpid(pid, &status, 0);
+        break;
+      }
+      fleet.broadcast_stop();
+    }
+    exit_codes.push_back(WIFEXITED(status) ? WEXITSTATUS(status) : -1);
+  }
+  const fleet::LearnerStats& s = fleet.stats();
+  json report = {{"task", task.name},
+                 {"suite", o.suite},
+                 {"preset", o.preset},
+                 {"seed", o.seed},
+                 {"actors", o.actors},
+                 {"env_steps", s.env_steps},
+                 {"episodes", s.episodes},
+                 {"learner_steps", s.learner_steps},
+                 {"learner_steps_per_env_step", s.env_steps ? double(s.learner_steps) / double(s.env_steps) : 0.0},
+                 {"wall_seconds", train_seconds},
+                 {"evaluation_seconds", eval_seconds},
+                 {"curve", curve},
+                 {"final_success", curve.empty() ? -1.0 : curve.back()[1].get<double>()},
+                 {"transport",
+                  {{"messages", s.messages},
+                   {"rejected", s.rejected},
+                   {"demo_transitions", s.demo_transitions},
+                   {"interventions", s.interventions},
+                   {"dropped_episodes", s.dropped_episodes},
+                   {"dropped_transitions", s.dropped_transitions},
+                   {"versions_published", s.version},
+                   {"param_sends", s.param_sends},
+                   {"param_sends_dropped", s.param_sends_dropped}}},
+                 {"actor_exit_codes", exit_codes}};
+  std::cout << report.dump(2) << "\n";
+  if (!o.out.empty()) {
+    std::filesystem::create_directories(o.out);
+    std::ofstream(std::filesystem::path(o.out) / "fleet_report.json") << report.dump(2) << "\n";
+  }
+  return 0;
+}
+
+void add_common(CLI::App* app, Options& o) {
+  app->add_option("--suite", o.suite, "task suite: " + suite_names())->capture_default_str();
+  app->add_option("--tasks", o.tasks, "size of the PointReach family")->capture_default_str();
+  app->add_option("--task", o.task, "task index within the suite")->capture_default_str();
+  app->add_option("--preset", o.preset, "paper | quick (64-wide networks, the suite's quick budget)")->capture_default_str();
+  app->add_option("--seed", o.seed, "run seed (the actors' initial parameters equal the learner's)")->capture_default_str();
+  app->add_option("--endpoint", o.endpoint, "ZeroMQ address (learner: bind; actor: connect)")->capture_default_str();
+  app->add_option("--chunk", o.chunk, "transitions per message")->check(CLI::Range(1, 65536))->capture_default_str();
+  app->add_option("--demonstrations", o.demonstrations, "operator demonstrations (recorded by actor 0)")->capture_default_str();
+  app->add_option("--public-key", o.curve.public_key_file, "CurveZMQ: this process's public key file");
+  app->add_option("--secret-key", o.curve.secret_key_file, "CurveZMQ: this process's secret key file");
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"cider_fleet: one task's RLPD run as a learner process and actor processes over ZeroMQ"};
+  app.require_subcommand(1);
+  Options o;
+  CLI::App* run = app.add_subcommand("run", "learner here, --actors actor processes started on loopback");
+  CLI::App* learner = app.add_subcommand("learner", "learner only (actors started separately)");
+  CLI::App* actor = app.add_subcommand("actor", "one actor process");
+  CLI::App* keygen = app.add_subcommand("keygen", "write a CurveZMQ key pair <out>/<name>.key and <name>.key_secret");
+  for (CLI::App* a : {run, learner, actor}) add_common(a, o);
+  for (CLI::App* a : {run, learner}) {
+    a->add_option("--steps", o.steps, "online env steps to store (default: 30000, quick: the suite's quick budget)");
+    a->add_option("--ratio", o.ratio, "at most this many learner steps per stored env step (0: no limit)")->capture_default_str();
+    a->add_option("--publish-every", o.publish_every, "learner steps between parameter broadcasts")->capture_default_str();
+    a->add_option("--eval-interval", o.eval_interval, "env steps between evaluations (default: a tenth of the budget)");
+    a->add_option("--eval-episodes", o.eval_episodes, "episodes per evaluation")->capture_default_str();
+    a->add_option("--out", o.out, "directory for fleet_report.json");
+    a->add_option("--authorized-keys", o.curve.authorized_keys_file, "CurveZMQ: file of the actors' public keys");
+  }
+  run->add_option("--actors", o.actors, "actor processes")->check(CLI::Range(1, 64))->capture_default_str();
+  actor->add_option("--id", o.id, "actor id (0 records the demonstrations)")->capture_default_str();
+  actor->add_option("--lag", o.lag, "at most this many env steps per parameter version, checked at episode starts (0: off)");
+  run->add_option("--lag", o.lag,
+                  "actors' env steps per parameter version (default: publish-every / (ratio x actors), so that the learner keeps up; 0: off)");
+  actor->add_option("--server-key", o.curve.server_public_key_file, "CurveZMQ: the learner's public key file");
+  std::string key_dir = ".", key_name = "fleet";
+  keygen->add_option("--out", key_dir)->capture_default_str();
+  keygen->add_option("--name", key_name)->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
+  try {
+    if (*keygen) {
+      std::filesystem::create_directories(key_dir);
+      const std::string base = (std::filesystem::path(key_dir) / key_name).string();
+      fleet::write_curve_keypair(base + ".key", base + ".key_secret");
+      std::cout << base << ".key\n" << base << ".key_secret\n";
+      return 0;
+    }
+    if (*actor) return run_actor(o);
+    if (*learner) o.actors = 0;
+    if (*run && o.curve.enabled())
+      throw std::invalid_argument("run starts its actors on loopback without CurveZMQ: use the learner and actor subcommands for keys");
+    return run_learner(o, argv, bool(*run));
+  } catch (const std::exception& e) {
+    std::cerr << "cider_fleet: " << e.what() << "\n";
+    return 1;
+  }
+}

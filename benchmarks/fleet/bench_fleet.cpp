@@ -139,8 +139,11 @@ int main(int argc, char** argv) {
   for (const CameraSpec& c : spec.cameras) bytes_per += 2 * std::size_t(c.pixels());
 
   // Phase 2: broadcasts (version 1 switches the actors over and is not timed).
+  // The actors stop sending at version 1; the learner first stores what is still queued (up to
+  // the actors' send queues), so that the timed broadcasts measure the idle link.
   fleet.publish();
-  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  for (int quiet = 0; quiet < 4;) quiet = fleet.poll(50) == 0 ? quiet + 1 : 0;
+  const long long drained = fleet.stats().env_steps - steps0 - stored;
   double publish_ms = 0;
   for (int u = 0; u < o.updates; ++u) {
     const auto p0 = Clock::now();
@@ -173,9 +176,9 @@ int main(int argc, char** argv) {
       "{\"actors\": %d, \"obs\": \"%s\", \"seconds\": %.2f, \"transitions_per_s\": %.0f, \"MB_per_s\": %.1f, "
       "\"bytes_per_transition\": %zu, \"rejected\": %lld, \"dropped_episodes\": %lld, \"param_bytes\": %zu, "
       "\"publish_ms_mean\": %.3f, \"latency_ms_median\": %.3f, \"latency_ms_p90\": %.3f, \"latency_ms_max\": %.3f, "
-      "\"latency_samples\": %zu, \"param_sends_dropped\": %lld}\n",
+      "\"latency_samples\": %zu, \"param_sends_dropped\": %lld, \"drained_after_window\": %lld}\n",
       o.actors, o.obs.c_str(), elapsed, double(stored) / elapsed, double(stored) * double(bytes_per) / elapsed / 1e6, bytes_per,
       fleet.stats().rejected, fleet.stats().dropped_episodes, blob, publish_ms / o.updates, percentile(latency_ms, 0.5),
-      percentile(latency_ms, 0.9), percentile(latency_ms, 1.0), latency_ms.size(), fleet.stats().param_sends_dropped);
+      percentile(latency_ms, 0.9), percentile(latency_ms, 1.0), latency_ms.size(), fleet.stats().param_sends_dropped, drained);
   return 0;
 }

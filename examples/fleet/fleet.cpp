@@ -51,16 +51,9 @@ struct Options {
   int eval_episodes = 20;
   std::string out;
   std::uint32_t id = 0;
-  long long lag = -1;   // actor: max_steps_per_version (-1: derived by `run`; 0: off)
+  long long lag = -1;   // actor: ActorConfig::max_backlog (-1: off; `run` passes publish_every)
   fleet::CurveConfig curve;
 };
-
-// The staleness bound that lets N actors take publish_every / ratio env steps per version in all,
-// so that the learner keeps up with `ratio` learner steps per env step (see ActorConfig).
-long long derived_lag(const Options& o) {
-  if (o.ratio <= 0) return 0;
-  return std::max(1LL, (long long)std::ceil(double(o.publish_every) / (o.ratio * std::max(1, o.actors))));
-}
 
 RlpdConfig rlpd_config(const Options& o, const SuiteInfo& info) {
   RlpdConfig c;
@@ -106,7 +99,7 @@ int run_actor(const Options& o) {
   ac.actor_id = o.id;
   ac.chunk = std::uint32_t(o.chunk);
   ac.curve = o.curve;
-  ac.max_steps_per_version = o.lag;
+  ac.max_backlog = o.lag;
   fleet::FleetActor<float> actor(ac, task.env->observation_spec(), task.env->action_dim(), rc.model, o.seed);
   auto last_contact = Clock::now();
   long long heard = 0;
@@ -168,7 +161,7 @@ std::vector<pid_t> spawn_actors(const Options& o, const std::string& endpoint, c
                                      "--suite", o.suite, "--tasks", std::to_string(o.tasks), "--task", std::to_string(o.task),
                                      "--preset", o.preset, "--seed", std::to_string(o.seed), "--chunk", std::to_string(o.chunk),
                                      "--demonstrations", std::to_string(o.demonstrations), "--lag",
-                                     std::to_string(o.lag < 0 ? derived_lag(o) : o.lag)};
+                                     std::to_string(o.lag < 0 && o.ratio > 0 ? o.publish_every : o.lag)};
     const pid_t pid = ::fork();
     if (pid < 0) throw std::runtime_error("fork failed");
     if (pid == 0) {
@@ -314,9 +307,10 @@ int main(int argc, char** argv) {
   }
   run->add_option("--actors", o.actors, "actor processes")->check(CLI::Range(1, 64))->capture_default_str();
   actor->add_option("--id", o.id, "actor id (0 records the demonstrations)")->capture_default_str();
-  actor->add_option("--lag", o.lag, "at most this many env steps per parameter version, checked at episode starts (0: off)");
+  actor->add_option("--lag", o.lag, "wait at episode starts while the learner owes more than this many learner steps (-1: off)");
   run->add_option("--lag", o.lag,
-                  "actors' env steps per parameter version (default: publish-every / (ratio x actors), so that the learner keeps up; 0: off)");
+                  "actors wait at episode starts while the learner owes more than this many learner steps to --ratio "
+                  "(default: --publish-every when --ratio > 0, which keeps the ratio)");
   actor->add_option("--server-key", o.curve.server_public_key_file, "CurveZMQ: the learner's public key file");
   std::string key_dir = ".", key_name = "fleet";
   keygen->add_option("--out", key_dir)->capture_default_str();

@@ -397,3 +397,42 @@ TEST_CASE("CurveZMQ: only actors with an authorised key reach the learner") {
   CHECK_THROWS_WITH_AS(read_curve_key(bad_key), doctest::Contains("short.key': expected one 40-character Z85 key, found 8"),
                        std::runtime_error);
 }
+
+TEST_CASE("pacing: begin_episode waits while the learner owes learner steps, and gives up after max_wait_ms") {
+  Setup s;
+  LearnerConfig lc = s.learner_config();
+  lc.max_learner_steps_per_env_step = 1;
+  lc.publish_every = 1000;  // publish by hand
+  FleetLearner<float> fleet(lc, s.learner);
+  ActorConfig ac;
+  ac.endpoint = fleet.endpoint();
+  ac.actor_id = 1;
+  ac.max_backlog = 4;
+  ac.max_wait_ms = 300;
+  FleetActor<float> actor(ac, s.env.observation_spec(), s.env.action_dim(), s.rlpd.model, 7);
+  REQUIRE(pump(&fleet, {&actor}, [&] { return actor.connected() && actor.stats().params_applied == 1; }));
+  CHECK(actor.begin_episode());  // the learner owes nothing yet
+  const int steps = run_episode(actor, s.env, 1);
+  REQUIRE(pump(&fleet, {&actor}, [&] { return fleet.stats().episodes == 1; }));
+  CHECK(fleet.backlog() == std::uint64_t(steps));
+  fleet.publish();
+  REQUIRE(pump(&fleet, {&actor}, [&] { return actor.param_version() == 1; }));
+  CHECK(actor.learner_backlog() == std::uint64_t(steps));
+  // the learner does not step: the wait ends after max_wait_ms
+  const auto t0 = Clock::now();
+  CHECK(!actor.begin_episode());
+  const double waited = std::chrono::duration<double>(Clock::now() - t0).count();
+  CHECK(waited >= 0.29);
+  CHECK(waited < 2.0);
+  CHECK(actor.stats().stale_timeouts == 1);
+  // the learner catches up to within 4 steps: the actor goes on
+  while (fleet.backlog() > 3) REQUIRE(fleet.step());
+  CHECK(fleet.can_step());
+  fleet.publish();
+  CHECK(actor.begin_episode());
+  CHECK(actor.learner_backlog() == 3);
+  // and the learner never runs ahead of its ratio
+  while (fleet.step()) {
+  }
+  CHECK(fleet.stats().learner_steps == steps);
+}

@@ -84,6 +84,7 @@ std::vector<std::uint8_t> params_message(const Policy& p, std::uint64_t version 
   u.version = version;
   u.learner_steps = 50;
   u.sent_ns = 1234;
+  u.backlog = 3;
   u.groups = policy_layout(p.store, default_policy_groups());
   std::vector<std::uint8_t> out;
   encode_parameters(u, blob.data(), blob.size() * 4, out);
@@ -164,6 +165,7 @@ TEST_CASE("every message kind survives a round trip") {
     CHECK(u.version == 5);
     CHECK(u.learner_steps == 50);
     CHECK(u.sent_ns == 1234);
+    CHECK(u.backlog == 3);
     REQUIRE(u.groups.size() == 2);
     CHECK(u.groups[0].name == "encoder");
     CHECK(u.groups[0].count == 12);
@@ -262,7 +264,7 @@ TEST_CASE("the parameter decoder checks groups, sizes and the hash; a mismatched
   m.back() ^= 0x40;
   CHECK(has(decode_error(m, Kind::parameters), "does not match"));
   m = good;
-  poke(m, 48, std::uint32_t(0));  // num_groups
+  poke(m, 56, std::uint32_t(0));  // num_groups
   CHECK(has(decode_error(m, Kind::parameters), "num_groups"));
   m = good;
   poke(m, 8, std::uint8_t(Dtype::u8));
@@ -272,7 +274,7 @@ TEST_CASE("the parameter decoder checks groups, sizes and the hash; a mismatched
   CHECK(has(decode_error(m, Kind::parameters), "blob: the groups hold"));
   // group 0's count (after num_groups, reserved, name length + "encoder")
   m = good;
-  poke(m, 16 + 40 + 2 + 7, std::uint64_t(13));
+  poke(m, 16 + 48 + 2 + 7, std::uint64_t(13));
   CHECK(has(decode_error(m, Kind::parameters), "blob: the groups hold"));
 
   Policy other(1);  // encoder one column wider

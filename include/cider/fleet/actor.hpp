@@ -35,10 +35,11 @@ struct ActorConfig {
   std::size_t max_pending_episodes = 64;     // kept until acknowledged
   std::size_t max_message_bytes = 256u << 20;
   int receive_hwm = 4;                       // queued incoming messages: an actor needs only the newest parameters
-  // Bounded staleness (0: off). begin_episode() waits, up to max_wait_ms, while the actor has
-  // taken this many policy steps since its newest parameters arrived: a simulated actor then
-  // cannot outrun the learner (a real robot, paced by its control rate, leaves it off).
-  long long max_steps_per_version = 0;
+  // Pacing for simulated actors (-1: off). begin_episode() waits, up to max_wait_ms, while the
+  // newest parameters report that the learner owes more than max_backlog learner steps to its
+  // learner-steps-per-env-step ratio: the actors then cannot outrun the learner, and the run keeps
+  // the ratio a single process would have. A real robot, paced by its control rate, leaves it off.
+  long long max_backlog = -1;
   int max_wait_ms = 5000;
   CurveConfig curve;
   std::vector<std::string> groups = default_policy_groups();
@@ -46,7 +47,7 @@ struct ActorConfig {
 
 struct ActorStats {
   long long messages_sent = 0;
-  long long send_failures = 0;         // not queued (no learner connected, or queue full): resent later
+  long long send_failures = 0;         // a chunk could not be queued (no learner, or queue full): retried later, in order
   long long episodes_recorded = 0;
   long long episodes_acknowledged = 0;
   long long episodes_resent = 0;
@@ -57,7 +58,7 @@ struct ActorStats {
   long long messages_rejected = 0;     // could not be decoded
   long long acks = 0, rejections = 0;
   long long learner_changes = 0;       // acks from a new learner session
-  long long stale_timeouts = 0;        // begin_episode() gave up waiting for newer parameters
+  long long stale_timeouts = 0;        // begin_episode() gave up waiting for the learner
   std::uint64_t last_param_latency_ns = 0;  // learner's send to this actor's apply, same machine's clock
   std::string last_error;
 };
@@ -139,12 +140,13 @@ class FleetActor {
     if (end || staging_.count == config_.chunk) flush(end);
   }
 
-  // Call before an episode: with max_steps_per_version set, waits (polling) until parameters
-  // newer than max_steps_per_version steps arrive, or max_wait_ms pass. Returns false on a timeout.
+  // Call before an episode: with max_backlog >= 0, waits (polling) until parameters arrive from a
+  // learner that is at most max_backlog learner steps behind, or max_wait_ms pass. Returns false
+  // on a timeout.
   bool begin_episode() {
-    if (config_.max_steps_per_version <= 0 || steps_since_version_ < config_.max_steps_per_version) return true;
+    if (config_.max_backlog < 0 || backlog_ <= std::uint64_t(config_.max_backlog)) return true;
     const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(config_.max_wait_ms);
-    while (steps_since_version_ >= config_.max_steps_per_version && !stop_) {
+    while (backlog_ > std::uint64_t(config_.max_backlog) && !stop_) {
       if (std::chrono::steady_clock::now() > until) {
         ++stats_.stale_timeouts;
         return false;
@@ -179,6 +181,7 @@ class FleetActor {
     }
     bool applied = false;
     if (have_params) applied = apply_parameters(newest_params);
+    send_pending();
     const auto now = std::chrono::steady_clock::now();
     const int interval = acknowledged_ ? config_.heartbeat_ms : config_.hello_retry_ms;
     if (now - last_hello_ >= std::chrono::milliseconds(interval)) send_hello();
@@ -199,6 +202,7 @@ class FleetActor {
   bool stop_requested() const { return stop_; }
   std::uint64_t episode() const { return episode_; }
   long long steps_since_version() const { return steps_since_version_; }
+  std::uint64_t learner_backlog() const { return backlog_; }
   std::size_t pending_episodes() const { return pending_.size(); }
   const ActorStats& stats() const { return stats_; }
   const ActorConfig& config() const { return config_; }
@@ -210,11 +214,12 @@ class FleetActor {
     std::uint64_t episode = 0;
     bool complete = false;
     std::vector<std::vector<std::uint8_t>> messages;
+    std::size_t sent = 0;  // messages[0, sent) are queued to the current learner
   };
 
   void flush(bool end) {
     if (pending_.empty() || pending_.back().complete) {
-      pending_.push_back(Pending{episode_, false, {}});
+      pending_.push_back(Pending{episode_, false, {}, 0});
       while (pending_.size() > config_.max_pending_episodes && pending_.size() > 1) {
         pending_.pop_front();
         ++stats_.pending_dropped;
@@ -223,7 +228,6 @@ class FleetActor {
     Pending& p = pending_.back();
     p.messages.emplace_back();
     encode(staging_, p.messages.back());
-    send(p.messages.back());
     staging_.count = 0;
     ++chunk_index_;
     if (end) {
@@ -232,16 +236,32 @@ class FleetActor {
       chunk_index_ = 0;
       ++stats_.episodes_recorded;
     }
+    send_pending();
   }
 
-  void send(const std::vector<std::uint8_t>& bytes) {
-    zmq::message_t m(bytes.data(), bytes.size());
-    if (try_send(socket_, m)) {
-      ++stats_.messages_sent;
-    } else {
-      ++stats_.send_failures;
-      resend_due_ = true;
-    }
+  // Sends the unsent chunks in order, stopping at the first that cannot be queued (no learner, or
+  // its queue is full): they go out on a later call, so there are no gaps and no resend storms.
+  // Nothing goes out before the current learner has acknowledged our hello.
+  void send_pending() {
+    if (!acknowledged_) return;
+    for (Pending& p : pending_)
+      while (p.sent < p.messages.size()) {
+        zmq::message_t m(p.messages[p.sent].data(), p.messages[p.sent].size());
+        if (!try_send(socket_, m)) {
+          ++stats_.send_failures;
+          return;
+        }
+        ++p.sent;
+        ++stats_.messages_sent;
+      }
+  }
+  // The learner has none of the pending episodes (it restarted, or does not know this connection).
+  void mark_all_unsent() {
+    for (Pending& p : pending_)
+      if (p.sent > 0) {
+        p.sent = 0;
+        ++stats_.episodes_resent;
+      }
   }
 
   void send_hello() {
@@ -278,15 +298,14 @@ class FleetActor {
     }
     if (a.status == AckStatus::hello_required) {
       acknowledged_ = false;
-      resend_due_ = true;
+      mark_all_unsent();
       send_hello();
       return;
     }
     if (a.learner_session != learner_session_) {
-      // A new learner has none of our pending episodes; on first contact only what failed to send is resent.
-      if (learner_session_ != 0) {
+      if (learner_session_ != 0) {  // a new learner: it has none of our pending episodes
         ++stats_.learner_changes;
-        resend_due_ = true;
+        mark_all_unsent();
       }
       learner_session_ = a.learner_session;
     }
@@ -295,13 +314,7 @@ class FleetActor {
       pending_.pop_front();
       ++stats_.episodes_acknowledged;
     }
-    if (resend_due_) {
-      resend_due_ = false;
-      for (const Pending& p : pending_) {
-        for (const auto& bytes : p.messages) send(bytes);
-        ++stats_.episodes_resent;
-      }
-    }
+    send_pending();
   }
 
   bool apply_parameters(const zmq::message_t& m) {
@@ -316,6 +329,7 @@ class FleetActor {
       version_ = u.version;
       param_session_ = u.learner_session;
       steps_since_version_ = 0;
+      backlog_ = u.backlog;
       ++stats_.params_applied;
       const std::uint64_t now = steady_ns();
       stats_.last_param_latency_ns = now > u.sent_ns ? now - u.sent_ns : 0;
@@ -345,11 +359,12 @@ class FleetActor {
   std::uint64_t episode_ = 0;
   std::uint32_t chunk_index_ = 0;
   long long steps_since_version_ = 0;
+  std::uint64_t backlog_ = 0;  // of the newest parameters
   TransitionBatch staging_;
   std::deque<Pending> pending_;
   std::vector<std::uint8_t> hello_bytes_;
   std::chrono::steady_clock::time_point last_hello_{};
-  bool acknowledged_ = false, resend_due_ = false, stop_ = false;
+  bool acknowledged_ = false, stop_ = false;
   ActorStats stats_;
 };
 

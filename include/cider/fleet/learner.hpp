@@ -36,6 +36,7 @@ struct LearnerConfig {
   bool bootstrap_into_takeover = false;  // as TrainerConfig
   std::size_t max_message_bytes = 256u << 20;
   int send_hwm = 4;                      // queued messages per actor before updates to it are dropped
+  int max_messages_per_poll = 64;        // poll() returns after this many, so a flood of actors cannot starve learner steps
   CurveConfig curve;
   std::vector<std::string> groups = default_policy_groups();
 };
@@ -80,6 +81,7 @@ class FleetLearner {
         context_(1),
         session_(random_session()) {
     if (config_.publish_every < 1) throw std::invalid_argument("FleetLearner: publish_every must be at least 1");
+    if (config_.max_messages_per_poll < 1) throw std::invalid_argument("FleetLearner: max_messages_per_poll must be at least 1");
     if (!(config_.max_learner_steps_per_env_step >= 0)) throw std::invalid_argument("FleetLearner: max_learner_steps_per_env_step must be >= 0");
     layout_ = policy_layout(learner_.model().store, config_.groups);
     layout_hash_ = parameter_layout_hash(layout_, dtype_of<T>());
@@ -104,7 +106,8 @@ class FleetLearner {
     endpoint_ = socket_.get(zmq::sockopt::last_endpoint);
   }
 
-  // Handles every waiting message, waiting up to timeout_ms for the first. Returns the number handled.
+  // Handles the waiting messages (at most max_messages_per_poll), waiting up to timeout_ms for the
+  // first. Returns the number handled.
   int poll(int timeout_ms = 0) {
     if (timeout_ms > 0) {
       zmq::pollitem_t items[2] = {{socket_.handle(), 0, ZMQ_POLLIN, 0}, {zap_ ? zap_->socket().handle() : nullptr, 0, ZMQ_POLLIN, 0}};
@@ -116,7 +119,7 @@ class FleetLearner {
     }
     int handled = 0;
     zmq::message_t id, body;
-    while (try_recv(socket_, id)) {
+    while (handled < config_.max_messages_per_poll && try_recv(socket_, id)) {
       if (!id.more()) continue;  // cannot happen on a ROUTER; ignore
       if (!socket_.recv(body, zmq::recv_flags::none)) break;
       const int extra = discard_more(socket_);
@@ -141,6 +144,12 @@ class FleetLearner {
     if (after_step_) after_step_();
     if (stats_.learner_steps % config_.publish_every == 0) publish();
     return true;
+  }
+  // Learner steps owed to max_learner_steps_per_env_step at the stored env steps (0 without a ratio).
+  std::uint64_t backlog() const {
+    if (config_.max_learner_steps_per_env_step <= 0) return 0;
+    const double owed = std::ceil(config_.max_learner_steps_per_env_step * double(stats_.env_steps)) - double(stats_.learner_steps);
+    return owed > 0 ? std::uint64_t(owed) : 0;
   }
   bool can_step() const {
     if (online_.size() <= config_.learning_starts || (online_.empty() && demo_.empty())) return false;
@@ -370,6 +379,7 @@ class FleetLearner {
     u.dtype = dtype_of<T>();
     u.groups = layout_;
     u.sent_ns = steady_ns();
+    u.backlog = backlog();
     encode_parameters(u, blob_.data(), blob_.size() * sizeof(T), params_bytes_);
     bytes_version_ = stats_.version;
   }

@@ -309,6 +309,7 @@ struct ParamUpdate {
   std::uint64_t version = 0;
   std::uint64_t learner_steps = 0;
   std::uint64_t sent_ns = 0;  // sender's steady clock (CLOCK_MONOTONIC on Linux: one clock per machine)
+  std::uint64_t backlog = 0;  // learner steps the learner owes its ratio at this version (0: keeping up)
   Dtype dtype = Dtype::f32;
   std::vector<GroupLayout> groups;
   std::uint64_t hash = 0;
@@ -335,6 +336,7 @@ inline void encode_parameters(const ParamUpdate& m, const void* data, std::size_
   w.put(m.version);
   w.put(m.learner_steps);
   w.put(m.sent_ns);
+  w.put(m.backlog);
   w.put(std::uint32_t(m.groups.size()));
   w.put(std::uint32_t(0));
   for (const GroupLayout& g : m.groups) {
@@ -358,6 +360,7 @@ inline ParamUpdate decode_parameters(const void* data, std::size_t size) {
   m.version = r.get<std::uint64_t>("version");
   m.learner_steps = r.get<std::uint64_t>("learner_steps");
   m.sent_ns = r.get<std::uint64_t>("sent_ns");
+  m.backlog = r.get<std::uint64_t>("backlog");
   const auto n = r.ranged<std::uint32_t>("num_groups", 1, kMaxGroups);
   r.zero(r.get<std::uint32_t>("reserved"), "reserved");
   std::uint64_t total = 0;

@@ -113,7 +113,10 @@ int run_actor(const Options& o) {
     }
     return !actor.stop_requested() && Clock::now() - last_contact < std::chrono::seconds(60);
   };
-  while (!actor.connected() && alive()) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  while (!actor.connected() && alive()) {
+    if (actor.stats().rejections > 0) throw std::runtime_error("actor " + std::to_string(o.id) + ": " + actor.stats().last_error);
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
   const std::uint64_t stream = 1000003ULL * (o.id + 1);
   if (o.id == 0) {  // the operator's demonstrations, as OnlineTrainer::collect_demonstrations
     task.env->set_operator(nullptr);

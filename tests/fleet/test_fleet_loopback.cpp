@@ -436,3 +436,22 @@ TEST_CASE("pacing: begin_episode waits while the learner owes learner steps, and
   }
   CHECK(fleet.stats().learner_steps == steps);
 }
+
+TEST_CASE("configuration and address errors are clear") {
+  Setup s;
+  FleetLearner<float> fleet(s.learner_config(), s.learner);
+  LearnerConfig taken = s.learner_config(fleet.endpoint());
+  CHECK_THROWS_WITH_AS(FleetLearner<float>(taken, s.learner), doctest::Contains("cannot bind '" + fleet.endpoint() + "'"),
+                       std::runtime_error);
+  LearnerConfig bad = s.learner_config();
+  bad.publish_every = 0;
+  CHECK_THROWS_WITH_AS(FleetLearner<float>(bad, s.learner), doctest::Contains("publish_every"), std::invalid_argument);
+  ActorConfig ac;
+  ac.endpoint = "nonsense://x";
+  CHECK_THROWS_WITH_AS(FleetActor<float>(ac, s.env.observation_spec(), 2, s.rlpd.model, 1), doctest::Contains("cannot connect to 'nonsense://x'"),
+                       std::runtime_error);
+  ac.endpoint = fleet.endpoint();
+  ac.chunk = 0;
+  CHECK_THROWS_WITH_AS(FleetActor<float>(ac, s.env.observation_spec(), 2, s.rlpd.model, 1), doctest::Contains("chunk"),
+                       std::invalid_argument);
+}

@@ -75,6 +75,8 @@ class FleetActor {
         context_(1),
         socket_(context_, zmq::socket_type::dealer),
         session_(random_session()) {
+    if (config_.receive_hwm < 1 || config_.heartbeat_ms < 1 || config_.hello_retry_ms < 1 || config_.max_pending_episodes < 1)
+      throw std::invalid_argument("FleetActor: receive_hwm, heartbeat_ms, hello_retry_ms and max_pending_episodes must be at least 1");
     if (config_.chunk < 1 || config_.chunk > kMaxChunk)
       throw std::invalid_argument("FleetActor: chunk must be in [1, " + std::to_string(kMaxChunk) + "], found " +
                                   std::to_string(config_.chunk));
@@ -97,7 +99,11 @@ class FleetActor {
         throw std::invalid_argument("FleetActor: CurveZMQ needs curve.server_public_key_file (the learner's public key)");
       socket_.set(zmq::sockopt::curve_serverkey, read_curve_key(config_.curve.server_public_key_file));
     }
-    socket_.connect(config_.endpoint);
+    try {
+      socket_.connect(config_.endpoint);
+    } catch (const zmq::error_t& e) {
+      throw std::runtime_error("FleetActor: cannot connect to '" + config_.endpoint + "': " + e.what());
+    }
     staging_.actor_id = config_.actor_id;
     staging_.actor_session = session_;
   }

@@ -82,6 +82,8 @@ class FleetLearner {
         session_(random_session()) {
     if (config_.publish_every < 1) throw std::invalid_argument("FleetLearner: publish_every must be at least 1");
     if (config_.max_messages_per_poll < 1) throw std::invalid_argument("FleetLearner: max_messages_per_poll must be at least 1");
+    if (config_.send_hwm < 1) throw std::invalid_argument("FleetLearner: send_hwm must be at least 1");
+    if (config_.actor_timeout_ms < 1) throw std::invalid_argument("FleetLearner: actor_timeout_ms must be at least 1");
     if (!(config_.max_learner_steps_per_env_step >= 0)) throw std::invalid_argument("FleetLearner: max_learner_steps_per_env_step must be >= 0");
     layout_ = policy_layout(learner_.model().store, config_.groups);
     layout_hash_ = parameter_layout_hash(layout_, dtype_of<T>());
@@ -102,7 +104,11 @@ class FleetLearner {
       socket_.set(zmq::sockopt::curve_secretkey, read_curve_key(config_.curve.secret_key_file));
       socket_.set(zmq::sockopt::zap_domain, std::string("cider-fleet"));
     }
-    socket_.bind(config_.endpoint);
+    try {
+      socket_.bind(config_.endpoint);
+    } catch (const zmq::error_t& e) {
+      throw std::runtime_error("FleetLearner: cannot bind '" + config_.endpoint + "': " + e.what());
+    }
     endpoint_ = socket_.get(zmq::sockopt::last_endpoint);
   }
 

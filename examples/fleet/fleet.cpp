@@ -136,11 +136,11 @@ int run_actor(const Options& o) {
   }
   task.env->set_operator(task.op);
   for (std::uint64_t e = 0; alive(); ++e) {
-    actor.begin_episode();
     actor.seed_policy(derive_seed(o.seed, seed_streams::policy, stream + e));
     Observation obs = task.env->reset(derive_seed(o.seed, seed_streams::training, stream + e));
     for (bool done = false; !done;) {
       actor.poll();
+      actor.pace();
       const StepResult r = task.env->step(actor.act(obs, false).cast<float>());
       actor.record(obs, r);
       done = r.terminated || r.truncated;
@@ -310,9 +310,9 @@ int main(int argc, char** argv) {
   }
   run->add_option("--actors", o.actors, "actor processes")->check(CLI::Range(1, 64))->capture_default_str();
   actor->add_option("--id", o.id, "actor id (0 records the demonstrations)")->capture_default_str();
-  actor->add_option("--lag", o.lag, "wait at episode starts while the learner owes more than this many learner steps (-1: off)");
+  actor->add_option("--lag", o.lag, "pace: wait while the learner owes more than this many learner steps (-1: off)");
   run->add_option("--lag", o.lag,
-                  "actors wait at episode starts while the learner owes more than this many learner steps to --ratio "
+                  "actors wait while the learner owes more than this many learner steps to --ratio "
                   "(default: --publish-every when --ratio > 0, which keeps the ratio)");
   actor->add_option("--server-key", o.curve.server_public_key_file, "CurveZMQ: the learner's public key file");
   std::string key_dir = ".", key_name = "fleet";

@@ -398,51 +398,71 @@ TEST_CASE("CurveZMQ: only actors with an authorised key reach the learner") {
                        std::runtime_error);
 }
 
-TEST_CASE("pacing: begin_episode waits while the learner owes learner steps, and gives up after max_wait_ms") {
+TEST_CASE("pacing: the actor waits while the learner owes learner steps; the learner publishes when it has caught up") {
   Setup s;
   LearnerConfig lc = s.learner_config();
   lc.max_learner_steps_per_env_step = 1;
-  lc.publish_every = 1000;  // publish by hand
+  lc.publish_every = 1000;  // only the publish on catching up
   FleetLearner<float> fleet(lc, s.learner);
   ActorConfig ac;
   ac.endpoint = fleet.endpoint();
   ac.actor_id = 1;
+  ac.chunk = 50;
   ac.max_backlog = 4;
   ac.max_wait_ms = 300;
   FleetActor<float> actor(ac, s.env.observation_spec(), s.env.action_dim(), s.rlpd.model, 7);
   REQUIRE(pump(&fleet, {&actor}, [&] { return actor.connected() && actor.stats().params_applied == 1; }));
-  CHECK(actor.begin_episode());  // the learner owes nothing yet
-  const int steps = run_episode(actor, s.env, 1);
-  REQUIRE(pump(&fleet, {&actor}, [&] { return fleet.stats().episodes == 1; }));
-  CHECK(fleet.backlog() == std::uint64_t(steps));
-  fleet.publish();
-  REQUIRE(pump(&fleet, {&actor}, [&] { return actor.param_version() == 1; }));
-  CHECK(actor.learner_backlog() == std::uint64_t(steps));
-  // the learner does not step: the wait ends after max_wait_ms
+  s.env.set_operator(nullptr);
+  Observation obs = s.env.reset(5);
+  int steps = 0;
+  const auto take_step = [&] {
+    const StepResult r = s.env.step(Vector::Constant(2, 0.01f));  // too slow to end the episode
+    actor.record(obs, r);
+    obs = r.observation;
+    ++steps;
+  };
+  for (int i = 0; i < 5; ++i) {
+    CHECK(actor.pace());  // 0 + 0..4 steps since version 0 <= 4
+    take_step();
+  }
+  // 0 + 5 > 4: the partial chunk goes out and the actor waits; no one serves the learner: timeout
   const auto t0 = Clock::now();
-  CHECK(!actor.begin_episode());
+  CHECK(!actor.pace());
   const double waited = std::chrono::duration<double>(Clock::now() - t0).count();
   CHECK(waited >= 0.29);
   CHECK(waited < 2.0);
   CHECK(actor.stats().stale_timeouts == 1);
-  // the learner catches up to within 4 steps: the actor goes on
-  while (fleet.backlog() > 3) REQUIRE(fleet.step());
-  CHECK(fleet.can_step());
-  fleet.publish();
-  CHECK(actor.begin_episode());
-  CHECK(actor.learner_backlog() == 3);
-  // and the learner never runs ahead of its ratio
+  // the learner counts the staged steps, makes exactly as many learner steps (demo buffer empty,
+  // the episode not stored yet: it waits for stored data) ...
+  REQUIRE(pump(&fleet, {}, [&] { return fleet.stats().received_steps == 5; }));
+  CHECK(fleet.staged_transitions(1) == 5);
+  CHECK(fleet.backlog() == 5);
+  CHECK(!fleet.step());  // nothing stored yet
+  // ... once there is stored data: here a finished episode
+  for (bool done = false; !done;) {
+    const StepResult r = s.env.step(Vector::Constant(2, 0.01f));
+    actor.record(obs, r);
+    obs = r.observation;
+    ++steps;
+    done = r.terminated || r.truncated;
+  }
+  REQUIRE(pump(&fleet, {&actor}, [&] { return fleet.stats().episodes == 1; }));
   while (fleet.step()) {
   }
-  CHECK(fleet.stats().learner_steps == steps);
+  CHECK(fleet.stats().learner_steps == steps);  // the ratio, exactly
+  CHECK(fleet.stats().version == 1);           // published on catching up
+  CHECK(fleet.backlog() == 0);
+  REQUIRE(pump(&fleet, {&actor}, [&] { return actor.param_version() == 1; }));
+  CHECK(actor.learner_backlog() == 0);
+  CHECK(actor.pace());
 }
 
 TEST_CASE("configuration and address errors are clear") {
   Setup s;
   FleetLearner<float> fleet(s.learner_config(), s.learner);
   LearnerConfig taken = s.learner_config(fleet.endpoint());
-  CHECK_THROWS_WITH_AS(FleetLearner<float>(taken, s.learner), doctest::Contains("cannot bind '" + fleet.endpoint() + "'"),
-                       std::runtime_error);
+  const std::string expected = "cannot bind '" + fleet.endpoint() + "'";
+  CHECK_THROWS_WITH_AS(FleetLearner<float>(taken, s.learner), doctest::Contains(expected.c_str()), std::runtime_error);
   LearnerConfig bad = s.learner_config();
   bad.publish_every = 0;
   CHECK_THROWS_WITH_AS(FleetLearner<float>(bad, s.learner), doctest::Contains("publish_every"), std::invalid_argument);

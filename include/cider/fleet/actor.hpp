@@ -35,10 +35,11 @@ struct ActorConfig {
   std::size_t max_pending_episodes = 64;     // kept until acknowledged
   std::size_t max_message_bytes = 256u << 20;
   int receive_hwm = 4;                       // queued incoming messages: an actor needs only the newest parameters
-  // Pacing for simulated actors (-1: off). begin_episode() waits, up to max_wait_ms, while the
-  // newest parameters report that the learner owes more than max_backlog learner steps to its
-  // learner-steps-per-env-step ratio: the actors then cannot outrun the learner, and the run keeps
-  // the ratio a single process would have. A real robot, paced by its control rate, leaves it off.
+  // Pacing for simulated actors (-1: off). pace() waits, up to max_wait_ms, while the learner's
+  // backlog (learner steps it owes its learner-steps-per-env-step ratio, reported with every
+  // parameter update) plus this actor's steps since that update exceed max_backlog: the actors then
+  // cannot outrun the learner, and the run keeps the ratio a single process would have. A real
+  // robot, paced by its control rate, leaves it off.
   long long max_backlog = -1;
   int max_wait_ms = 5000;
   CurveConfig curve;
@@ -58,7 +59,7 @@ struct ActorStats {
   long long messages_rejected = 0;     // could not be decoded
   long long acks = 0, rejections = 0;
   long long learner_changes = 0;       // acks from a new learner session
-  long long stale_timeouts = 0;        // begin_episode() gave up waiting for the learner
+  long long stale_timeouts = 0;        // pace() gave up waiting for the learner
   std::uint64_t last_param_latency_ns = 0;  // learner's send to this actor's apply, same machine's clock
   std::string last_error;
 };
@@ -146,13 +147,15 @@ class FleetActor {
     if (end || staging_.count == config_.chunk) flush(end);
   }
 
-  // Call before an episode: with max_backlog >= 0, waits (polling) until parameters arrive from a
-  // learner that is at most max_backlog learner steps behind, or max_wait_ms pass. Returns false
-  // on a timeout.
-  bool begin_episode() {
-    if (config_.max_backlog < 0 || backlog_ <= std::uint64_t(config_.max_backlog)) return true;
+  // Call before every step (a simulated actor; a robot leaves pacing off): with max_backlog >= 0,
+  // while the learner's reported backlog plus this actor's steps since those parameters exceed
+  // max_backlog, sends the partial chunk (so the learner counts those steps) and waits, polling,
+  // for newer parameters, at most max_wait_ms. Returns false on a timeout.
+  bool pace() {
+    if (config_.max_backlog < 0 || !over_backlog()) return true;
+    if (staging_.count > 0) flush(false);
     const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(config_.max_wait_ms);
-    while (backlog_ > std::uint64_t(config_.max_backlog) && !stop_) {
+    while (over_backlog() && !stop_) {
       if (std::chrono::steady_clock::now() > until) {
         ++stats_.stale_timeouts;
         return false;
@@ -216,6 +219,8 @@ class FleetActor {
   PolicyRunner<T>& runner() { return runner_; }
 
  private:
+  bool over_backlog() const { return backlog_ + std::uint64_t(steps_since_version_) > std::uint64_t(config_.max_backlog); }
+
   struct Pending {
     std::uint64_t episode = 0;
     bool complete = false;

@@ -28,7 +28,7 @@ namespace cider::fleet {
 struct LearnerConfig {
   std::string endpoint = "tcp://127.0.0.1:5557";  // "tcp://127.0.0.1:*" picks a free port (see endpoint())
   long long publish_every = 10;                   // learner steps between parameter broadcasts
-  long long learning_starts = 0;                  // online transitions stored before the first learner step
+  long long learning_starts = 0;                  // policy transitions received before the first learner step
   double max_learner_steps_per_env_step = 0;      // > 0: step() waits for data beyond this ratio
   int actor_timeout_ms = 5000;
   Eigen::Index online_capacity = 200000;
@@ -52,6 +52,7 @@ struct LearnerStats {
   long long actors_timed_out = 0;
   long long episodes = 0;              // committed
   long long env_steps = 0;             // committed online transitions
+  long long received_steps = 0;        // policy transitions received in accepted chunks (staged or committed; resends count again)
   long long demo_transitions = 0;      // committed into the demo buffer (demonstrations + interventions)
   long long interventions = 0;
   long long duplicate_chunks = 0;      // resent chunks of already committed episodes (ignored)
@@ -142,30 +143,43 @@ class FleetLearner {
     return handled;
   }
 
-  // One learner step if there is data and the ratio allows it; publishes every publish_every steps.
+  // One learner step if there is data and the ratio allows it; publishes every publish_every
+  // steps, and also when the ratio stops it with steps not yet published (so that paced actors,
+  // waiting for news, learn that the learner has caught up).
   bool step() {
-    if (!can_step()) return false;
+    if (!can_step()) {
+      if (has_data() && stats_.learner_steps != published_steps_ && backlog() == 0) publish();
+      return false;
+    }
     stats_last_ = learner_.step(online_, demo_);
     ++stats_.learner_steps;
     if (after_step_) after_step_();
     if (stats_.learner_steps % config_.publish_every == 0) publish();
     return true;
   }
-  // Learner steps owed to max_learner_steps_per_env_step at the stored env steps (0 without a ratio).
+  // Learner steps owed to max_learner_steps_per_env_step at the policy transitions received so
+  // far (staged or stored; 0 without a ratio).
   std::uint64_t backlog() const {
     if (config_.max_learner_steps_per_env_step <= 0) return 0;
-    const double owed = std::ceil(config_.max_learner_steps_per_env_step * double(stats_.env_steps)) - double(stats_.learner_steps);
+    const double owed = std::ceil(config_.max_learner_steps_per_env_step * double(stats_.received_steps)) - double(stats_.learner_steps);
     return owed > 0 ? std::uint64_t(owed) : 0;
   }
+  // A learner step may run: some data is stored (as in OnlineTrainer, symmetric sampling fills the
+  // batch from whichever buffer has data), more than learning_starts policy transitions have been
+  // received, and the ratio allows it. The ratio counts received transitions, also those of
+  // episodes still staged: an actor paced in mid-episode would otherwise wait for a learner that
+  // waits for its episode to end.
   bool can_step() const {
-    if (online_.size() <= config_.learning_starts || (online_.empty() && demo_.empty())) return false;
+    if (!has_data() || stats_.received_steps <= config_.learning_starts) return false;
     return config_.max_learner_steps_per_env_step <= 0 ||
-           double(stats_.learner_steps) < config_.max_learner_steps_per_env_step * double(stats_.env_steps);
+           double(stats_.learner_steps) < config_.max_learner_steps_per_env_step * double(stats_.received_steps);
   }
+  bool has_data() const { return !(online_.empty() && demo_.empty()); }
 
   // Sends the current parameters to every live actor under a new version number.
   void publish() {
     ++stats_.version;
+    published_steps_ = stats_.learner_steps;
     encode_current();
     for (auto& [actor, rec] : actors_)
       if (rec.live) send_params(rec);
@@ -310,7 +324,12 @@ class FleetLearner {
       return;
     }
     const std::uint32_t actor = b.actor_id;
-    switch (rec.staging.accept(std::move(b), rec.last_committed)) {
+    long long policy_steps = 0;
+    for (std::uint32_t i = 0; i < b.count; ++i) policy_steps += !(b.flag[i] & flags::demonstration);
+    const EpisodeStaging::Outcome outcome = rec.staging.accept(std::move(b), rec.last_committed);
+    if (outcome == EpisodeStaging::Outcome::staged || outcome == EpisodeStaging::Outcome::complete)
+      stats_.received_steps += policy_steps;
+    switch (outcome) {
       case EpisodeStaging::Outcome::staged:
         break;
       case EpisodeStaging::Outcome::duplicate:
@@ -429,6 +448,7 @@ class FleetLearner {
   LearnerStats stats_;
   RlpdStats stats_last_;
   AfterLearnerStep after_step_;
+  long long published_steps_ = -1;  // learner steps at the last publish
 };
 
 }  // namespace cider::fleet

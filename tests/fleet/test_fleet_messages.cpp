@@ -257,7 +257,7 @@ TEST_CASE("the transition decoder checks sizes, values and flags") {
   CHECK(has(decode_error(m, Kind::transitions), "mixed"));
 }
 
-TEST_CASE("the parameter decoder checks groups, sizes and the hash; a mismatched layout is never applied") {
+TEST_CASE("the parameter decoder checks groups, sizes and the hash, and a mismatched layout is never applied") {
   const Policy p;
   const std::vector<std::uint8_t> good = params_message(p);
   auto m = good;

@@ -49,7 +49,7 @@ long allocations_during(Body&& body) {
 }
 }  // namespace
 
-TEST_CASE("act() allocates nothing after warm-up, across parameter updates; record() only when it sends") {
+TEST_CASE("act() allocates nothing after warm-up, across parameter updates, and record() only when it sends") {
   PointReach env(point_reach_task(1, 3));
   RlpdConfig rc;
   rc.model.trunk_features = 32;

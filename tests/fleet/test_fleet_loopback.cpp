@@ -398,7 +398,7 @@ TEST_CASE("CurveZMQ: only actors with an authorised key reach the learner") {
                        std::runtime_error);
 }
 
-TEST_CASE("pacing: the actor waits while the learner owes learner steps; the learner publishes when it has caught up") {
+TEST_CASE("pacing: the actor waits while the learner owes learner steps, and the learner publishes when it has caught up") {
   Setup s;
   LearnerConfig lc = s.learner_config();
   lc.max_learner_steps_per_env_step = 1;

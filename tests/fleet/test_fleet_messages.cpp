@@ -414,6 +414,15 @@ TEST_CASE("episode staging stores whole episodes only, with the trainer's takeov
   CHECK(staging.dropped_episodes() == 2);
   CHECK(staging.staged_transitions() == 4);
 
+  // an episode longer than the limit is dropped, not staged without bound
+  EpisodeStaging bounded;
+  CHECK(bounded.accept(make_batch(4, false, 9, 0), -1, 10) == EpisodeStaging::Outcome::staged);
+  CHECK(bounded.accept(make_batch(4, false, 9, 1), -1, 10) == EpisodeStaging::Outcome::staged);
+  CHECK(bounded.accept(make_batch(4, false, 9, 2), -1, 10) == EpisodeStaging::Outcome::too_long);
+  CHECK(bounded.empty());
+  CHECK(bounded.dropped_episodes() == 1);
+  CHECK(bounded.dropped_transitions() == 12);
+
   // demonstrations go to the demo buffer only
   TransitionBatch d = make_batch(2, true, 5, 0);
   for (auto& f : d.flag) f |= flags::demonstration | flags::intervened;

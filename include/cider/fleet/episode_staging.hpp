@@ -85,13 +85,15 @@ inline CommitCounts commit_episode(const std::vector<TransitionBatch>& chunks, R
 // One actor's episode in flight.
 class EpisodeStaging {
  public:
-  enum class Outcome { staged, complete, gap, duplicate };
+  enum class Outcome { staged, complete, gap, duplicate, too_long };
 
   // Takes a checked chunk. Returns `complete` when it ended the episode (then take() it), `gap`
   // when it does not continue the staged episode (the staged chunks and this one are dropped),
   // `duplicate` when its episode was committed already (ignored). A chunk 0 always starts a new
-  // episode, dropping a staged partial one (counted in dropped_*).
-  Outcome accept(TransitionBatch&& b, std::int64_t last_committed) {
+  // episode, dropping a staged partial one (counted in dropped_*). `too_long` when the episode
+  // would exceed max_transitions: it is dropped, so that an actor that never ends its episodes
+  // cannot fill the learner's memory.
+  Outcome accept(TransitionBatch&& b, std::int64_t last_committed, long long max_transitions = 1LL << 40) {
     if (std::int64_t(b.episode_id) <= last_committed) return Outcome::duplicate;
     if (b.chunk_index == 0) {
       if (!chunks_.empty() && b.episode_id == episode_) chunks_.clear();  // the actor resends the episode from its start
@@ -100,6 +102,11 @@ class EpisodeStaging {
     } else if (chunks_.empty() || b.episode_id != episode_ || b.chunk_index != chunks_.size()) {
       drop();
       return Outcome::gap;
+    }
+    if (staged_transitions() + b.count > max_transitions) {
+      chunks_.push_back(std::move(b));
+      drop();
+      return Outcome::too_long;
     }
     const bool end = b.ends_episode();
     chunks_.push_back(std::move(b));

@@ -36,6 +36,7 @@ struct LearnerConfig {
   bool bootstrap_into_takeover = false;  // as TrainerConfig
   std::size_t max_message_bytes = 256u << 20;
   int send_hwm = 4;                      // queued messages per actor before updates to it are dropped
+  long long max_episode_transitions = 100000;  // a longer episode is dropped (bounds the staging memory per actor)
   int max_messages_per_poll = 64;        // poll() returns after this many, so a flood of actors cannot starve learner steps
   CurveConfig curve;
   std::vector<std::string> groups = default_policy_groups();
@@ -45,7 +46,7 @@ struct LearnerStats {
   long long messages = 0;
   long long rejected = 0;              // every message refused, for whatever reason
   long long decode_errors = 0;         // of which: malformed (header, sizes, values)
-  long long spec_mismatches = 0;       // of which: well-formed but not this learner's spec or layout
+  long long spec_mismatches = 0;       // of which: well-formed but not this learner's spec, layout or limits
   long long unregistered = 0;          // of which: transitions from a connection that said no hello
   long long hellos = 0;
   long long actors_joined = 0;         // new actor sessions
@@ -85,6 +86,7 @@ class FleetLearner {
     if (config_.max_messages_per_poll < 1) throw std::invalid_argument("FleetLearner: max_messages_per_poll must be at least 1");
     if (config_.send_hwm < 1) throw std::invalid_argument("FleetLearner: send_hwm must be at least 1");
     if (config_.actor_timeout_ms < 1) throw std::invalid_argument("FleetLearner: actor_timeout_ms must be at least 1");
+    if (config_.max_episode_transitions < 1) throw std::invalid_argument("FleetLearner: max_episode_transitions must be at least 1");
     if (!(config_.max_learner_steps_per_env_step >= 0)) throw std::invalid_argument("FleetLearner: max_learner_steps_per_env_step must be >= 0");
     layout_ = policy_layout(learner_.model().store, config_.groups);
     layout_hash_ = parameter_layout_hash(layout_, dtype_of<T>());
@@ -326,7 +328,7 @@ class FleetLearner {
     const std::uint32_t actor = b.actor_id;
     long long policy_steps = 0;
     for (std::uint32_t i = 0; i < b.count; ++i) policy_steps += !(b.flag[i] & flags::demonstration);
-    const EpisodeStaging::Outcome outcome = rec.staging.accept(std::move(b), rec.last_committed);
+    const EpisodeStaging::Outcome outcome = rec.staging.accept(std::move(b), rec.last_committed, config_.max_episode_transitions);
     if (outcome == EpisodeStaging::Outcome::staged || outcome == EpisodeStaging::Outcome::complete)
       stats_.received_steps += policy_steps;
     switch (outcome) {
@@ -338,6 +340,10 @@ class FleetLearner {
         break;
       case EpisodeStaging::Outcome::gap:
         ++stats_.chunk_gaps;
+        break;
+      case EpisodeStaging::Outcome::too_long:
+        reject(routing, &actor, "episode longer than max_episode_transitions (" + std::to_string(config_.max_episode_transitions) +
+                                    "): dropped", stats_.spec_mismatches);
         break;
       case EpisodeStaging::Outcome::complete: {
         const std::uint64_t episode = rec.staging.episode();

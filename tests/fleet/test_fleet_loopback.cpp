@@ -363,6 +363,12 @@ TEST_CASE("CurveZMQ: only actors with an authorised key reach the learner") {
     std::ofstream out(key("authorized_keys"));
     out << "# the robots allowed to feed this learner\n" << read_curve_key(key("robot.key")) << "  robot-1\n";
   }
+  // '#' is a Z85 character: a key containing it is still a key, not a comment
+  {
+    std::ofstream out(key("hash_keys"));
+    out << "  # comment\n" << "rq:rM>}U?@L#s47E1%kR.o@n%FcmmsL/@{H8]yf7  with-hash\n";
+  }
+  CHECK(read_authorized_keys(key("hash_keys")) == std::set<std::string>{"rq:rM>}U?@L#s47E1%kR.o@n%FcmmsL/@{H8]yf7"});
   CHECK((std::filesystem::status(key("learner.key_secret")).permissions() & std::filesystem::perms::others_read) ==
         std::filesystem::perms::none);
   Setup s;

@@ -5,7 +5,7 @@
 //
 // Key files hold one Z85 key (40 characters) each, as written by write_curve_keypair (the
 // secret file with mode 0600); an authorised-keys file holds one public key per line ('#' starts
-// a comment).
+// a comment line; a key may be followed by a label).
 
 #include <zmq.hpp>
 
@@ -72,10 +72,10 @@ inline std::set<std::string> read_authorized_keys(const std::string& path) {
   std::set<std::string> keys;
   std::string line;
   for (int n = 1; std::getline(in, line); ++n) {
-    if (const auto hash = line.find('#'); hash != std::string::npos) line.resize(hash);
+    // '#' is a Z85 character, so only a line whose first word starts with it is a comment.
     std::istringstream words(line);
     std::string key;
-    if (!(words >> key)) continue;
+    if (!(words >> key) || key[0] == '#') continue;
     if (!detail::valid_z85_key(key))
       throw std::runtime_error("fleet: authorised-keys file '" + path + "' line " + std::to_string(n) +
                                ": expected a 40-character Z85 public key");

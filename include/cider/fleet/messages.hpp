@@ -12,6 +12,7 @@
 #include "cider/fleet/wire.hpp"
 
 #include <cmath>
+#include <cstdio>
 #include <string>
 #include <vector>
 

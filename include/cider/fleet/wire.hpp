@@ -8,6 +8,7 @@
 // data structures before a whole message has been decoded.
 
 #include <cstdint>
+#include <cstdio>
 #include <cstring>
 #include <limits>
 #include <stdexcept>
@@ -199,8 +200,8 @@ class Reader {
   const char* kind_;
 };
 
-// Checks the header of a whole received message against the expected kind (or any kind when
-// `expected` is 0) and returns it; the reader is left at the start of the body.
+// Reads and checks the header of a whole received message (magic, schema, reserved fields, size;
+// the caller checks kind and dtype) and returns it; the reader is left at the start of the body.
 inline Header read_header(Reader& r, std::size_t total_size) {
   Header h;
   h.magic = r.get<std::uint32_t>("header.magic");

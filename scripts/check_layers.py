@@ -19,7 +19,7 @@ RANK = {
     "data": 5,
     "env": 6, "eval": 6,
     "algo": 7,
-    "baselines": 8,
+    "baselines": 8, "fleet": 8,
     "tools": 9, "testing": 9,
 }
 UMBRELLA = "cider.hpp"

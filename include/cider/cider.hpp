@@ -10,7 +10,8 @@
 //   data/                  .npy, checkpoints, replay buffers, archives, the teacher cache, samplers
 //   env/ eval/             a reference environment; evaluation, metrics, run reports (numbers)
 //   algo/                  the actor-critic, RLPD, the online trainer, Interactive Distillation
-// Above them, included on their own: baselines/ (Finetune+EWC, TD3+BC, offline methods), tools/
+// Above them, included on their own: baselines/ (Finetune+EWC, TD3+BC, offline methods), fleet/
+// (actors and a learner over ZeroMQ, target cider::fleet), tools/
 // (SVG pictures and Markdown from reports) and testing/ (ready task sequences for tests).
 
 #include "cider/version.hpp"

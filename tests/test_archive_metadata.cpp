@@ -8,6 +8,7 @@
 #include "test_util.hpp"
 
 #include <fstream>
+#include <limits>
 
 namespace fs = std::filesystem;
 using namespace cider;
@@ -100,12 +101,12 @@ struct CacheFixture {
     cache.build(model.encoder, model.policy, model.store, archives, hash);
     cache.save(dir / "cache");
   }
-  // Rewrites the saved cache with tensor `name` replaced by a rows x cols matrix (meta kept).
-  void replace_tensor(const std::string& name, Eigen::Index rows, Eigen::Index cols) {
+  // Rewrites the saved cache with tensor `name` replaced by a rows x cols matrix of `fill` (meta kept).
+  void replace_tensor(const std::string& name, Eigen::Index rows, Eigen::Index cols, float fill = 0) {
     const CheckpointReader r(dir / "cache");
     CheckpointWriter w(dir / "cache");
     for (const std::string& n : r.names())
-      if (n == name) w.add_matrix(n, Matrix<float>::Zero(rows, cols));
+      if (n == name) w.add_matrix(n, Matrix<float>::Constant(rows, cols, fill));
       else w.add_matrix(n, r.matrix<float>(n));
     w.meta() = r.meta();
     w.commit();
@@ -141,4 +142,18 @@ TEST_CASE("teacher cache metadata: the right hash with the wrong shapes is refus
   CacheFixture intact;
   CHECK(loaded.load(intact.dir / "cache", intact.hash, intact.archives));
   CHECK(loaded.tasks()[1].mean == intact.cache.tasks()[1].mean);
+}
+
+TEST_CASE("teacher cache values: NaN or infinite teacher outputs with valid checksums are refused, not loaded") {
+  for (const auto& [tensor, value] : {std::pair<const char*, float>{"task1/mean", std::numeric_limits<float>::quiet_NaN()},
+                                      {"task0/log_std", std::numeric_limits<float>::infinity()}}) {
+    CAPTURE(tensor);
+    CacheFixture f;
+    f.replace_tensor(tensor, 2, std::string(tensor) == "task1/mean" ? 7 : 30, value);
+    TeacherCache<float> loaded;
+    const std::string e = test::error_of<CheckpointError>([&] { loaded.load(f.dir / "cache", f.hash, f.archives); });
+    CHECK(contains(e, std::string("tensor '") + tensor + "' contains NaN or Inf"));
+    CHECK(contains(e, "teacher cache"));
+    CHECK(loaded.tasks().empty());
+  }
 }

@@ -22,7 +22,7 @@ else
   for source in tests/test_*.cpp; do targets+=("$(basename "$source" .cpp)"); done
 fi
 alternatives=$(IFS='|'; echo "${targets[*]}")
-tests=${TESTS:-"^($alternatives): "}
+tests=${TESTS:-"^($alternatives):"}  # CTest names are "<executable>:<test case>"
 
 cmake -S . -B "$dir" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" -DCIDER_NATIVE=OFF \
   -DCIDER_BUILD_EXAMPLES=OFF -DCIDER_BUILD_BENCHMARKS=OFF \

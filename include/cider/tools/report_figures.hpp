@@ -72,11 +72,7 @@ inline void write_report(const RunReport& r, const std::filesystem::path& dir) {
 
 namespace detail {
 
-// A mean and std from a summary table (null: not measured).
-struct TableValue {
-  double mean = std::nan(""), std = std::nan("");
-};
-
+// A summary table's number, NaN where it holds null (not measured).
 inline double number_or_nan(const json& v) { return v.is_number() ? v.get<double>() : std::nan(""); }
 
 inline std::string pct(double rate) {
@@ -87,7 +83,7 @@ inline std::string pct(double rate) {
   return s.str();
 }
 
-inline std::string pm(const TableValue& m) { return std::isnan(m.mean) ? "–" : pct(m.mean) + " ± " + pct(m.std); }
+inline std::string pm(const MeanStd& m) { return std::isnan(m.mean) ? "–" : pct(m.mean) + " ± " + pct(m.std); }
 
 // `text` safe inside a Markdown table cell.
 inline std::string md_cell(const std::string& text) {
@@ -97,14 +93,14 @@ inline std::string md_cell(const std::string& text) {
 }
 
 // A_k of one method of a summary table, for every stage (unfinished stages: not measured).
-inline std::vector<TableValue> stage_averages(const json& method, int stages) {
-  std::vector<TableValue> a(static_cast<std::size_t>(stages));
+inline std::vector<MeanStd> stage_averages(const json& method, int stages) {
+  std::vector<MeanStd> a(static_cast<std::size_t>(stages));
   const json& sa = method.at("stage_average");
   for (std::size_t k = 0; k < sa.at("mean").size() && k < a.size(); ++k) a[k] = {number_or_nan(sa["mean"][k]), number_or_nan(sa["std"][k])};
   return a;
 }
 
-inline TableValue matrix_entry(const json& method, std::size_t i, std::size_t k) {
+inline MeanStd matrix_entry(const json& method, std::size_t i, std::size_t k) {
   const json& m = method.at("success_matrix");
   return {number_or_nan(m.at("mean").at(i).at(k)), number_or_nan(m.at("std").at(i).at(k))};
 }
@@ -124,7 +120,7 @@ inline std::string summary_markdown(const json& table) {
   for (const json& m : table.at("methods")) {
     const std::string method = m.at("method").get<std::string>();
     const bool over_seeds = m.at("spread").get<std::string>() == "seeds";
-    const std::vector<detail::TableValue> a = detail::stage_averages(m, T);
+    const std::vector<detail::MeanStd> a = detail::stage_averages(m, T);
     std::string final_md = "–";
     if (m.at("final_average").is_object()) {
       const json& f = m["final_average"];
@@ -163,7 +159,7 @@ inline std::string summary_svg(const json& table) {
   for (const json& m : table.at("methods")) {
     const std::string method = m.at("method").get<std::string>();
     const int done = m.at("completed_stages").get<int>();
-    const std::vector<detail::TableValue> a = detail::stage_averages(m, T);
+    const std::vector<detail::MeanStd> a = detail::stage_averages(m, T);
     svg::Series line{method, {}, {}, {}, -1, false};
     for (int k = 0; k < done; ++k) {
       line.x.push_back(k + 1);
@@ -173,7 +169,7 @@ inline std::string summary_svg(const json& table) {
     curves.push_back(line);
     svg::BarSeries bar{method, {}, {}};
     for (int i = 0; i < T; ++i) {
-      const detail::TableValue v = detail::matrix_entry(m, std::size_t(i), std::size_t(T - 1));
+      const detail::MeanStd v = detail::matrix_entry(m, std::size_t(i), std::size_t(T - 1));
       bar.mean.push_back(v.mean);
       bar.std.push_back(v.std);
     }

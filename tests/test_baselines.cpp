@@ -443,16 +443,16 @@ TEST_CASE("bad baseline configurations are refused with errors that say what is 
   CHECK_THROWS_WITH_AS(DisCoRL<float>(family.tasks(), data, {}, DisCoRlConfig{}, 1, nullptr), doctest::Contains("0 experts for 2 tasks"),
                        std::invalid_argument);
 
-  // EWC replaces distillation: hooks on a distilling run stop it before any training.
-  test::TempDir dir("cider_ewc_config");
-  ContinualConfig cc;
-  cc.distill = true;
-  InteractiveDistillation<float> method(family.tasks(), cc, 1, dir / "run", nullptr);
-  method.set_hooks(ewc_stage_hooks(std::make_shared<EwcPenalty<float>>(), EwcConfig{}, 1));
-  CHECK_THROWS_WITH_AS(method.run(), doctest::Contains("distill must be false"), std::invalid_argument);
+  CHECK_THROWS_WITH_AS(EwcRegulariser<float>(nullptr), doctest::Contains("no penalty"), std::invalid_argument);
 }
 
 namespace {
+ContinualMethod<float> ewc_method(std::shared_ptr<EwcPenalty<float>> penalty) {
+  ContinualMethod<float> m;
+  m.regulariser = std::make_shared<EwcRegulariser<float>>(std::move(penalty));
+  return m;
+}
+
 ContinualConfig small_continual() {
   ContinualConfig c;
   c.rlpd = small_rlpd();
@@ -518,16 +518,14 @@ TEST_CASE("every baseline runs end to end on two conflicting PointReach tasks") 
   VectorX<float> anchor0;
   {
     auto first = std::make_shared<EwcPenalty<float>>(1.0);
-    InteractiveDistillation<float> ewc_run({family.tasks()[0]}, small_continual(), seed, dir / "ewc", nullptr);
-    ewc_run.set_hooks(ewc_stage_hooks(first, EwcConfig{}, seed));
+    InteractiveDistillation<float> ewc_run({family.tasks()[0]}, ewc_method(first), small_continual(), seed, dir / "ewc", nullptr);
     ewc_run.run();
     REQUIRE(first->tasks() == 1);
     anchor0 = first->anchor(0);
     CHECK(first->last_value() == 0.0);  // nothing to consolidate during the first task
   }
   auto penalty = std::make_shared<EwcPenalty<float>>(1.0);
-  InteractiveDistillation<float> ewc_run(family.tasks(), small_continual(), seed, dir / "ewc", nullptr);
-  ewc_run.set_hooks(ewc_stage_hooks(penalty, EwcConfig{}, seed));
+  InteractiveDistillation<float> ewc_run(family.tasks(), ewc_method(penalty), small_continual(), seed, dir / "ewc", nullptr);
   const auto& ewc = ewc_run.run();
   MESSAGE("finetune+ewc" << matrix_string(ewc) << " (" << seconds_since(clock) << " s; final penalty " << penalty->last_value() << ")");
   REQUIRE(penalty->tasks() == 2);

@@ -12,8 +12,13 @@
 
 #include <sys/mount.h>
 
+#include <unistd.h>
+
+#include <algorithm>
 #include <cerrno>
+#include <cstdio>
 #include <cstring>
+#include <fstream>
 
 namespace fs = std::filesystem;
 using namespace cider;
@@ -166,4 +171,35 @@ TEST_CASE("write failures: a continual run whose end-of-stage save failed resume
   }
   const auto& v = resumed.learner().model().store.values(0);
   CHECK(std::vector<float>(v.data(), v.data() + v.size()) == straight_params);
+}
+
+TEST_CASE("write failures: the next write removes the temporaries of a killed writer and keeps a live writer's") {
+  test::TempDir dir("cider_stale_temporaries");
+  save_checkpoint(dir / "ckpt", model(8, 1.0f));
+  // A pid above the kernel's limit names no process: the writer that left these was killed.
+  long pid_max = 4194304;
+  if (std::FILE* f = std::fopen("/proc/sys/kernel/pid_max", "r")) {
+    if (std::fscanf(f, "%ld", &pid_max) != 1) pid_max = 4194304;
+    std::fclose(f);
+  }
+  const std::string dead = std::to_string(pid_max + 1) + "-0123456789abcdef";
+  const std::string live = std::to_string(long(::getppid())) + "-fedcba9876543210";  // the parent of this test runs
+  for (const std::string& n : {".ckpt.tmp-" + dead, ".ckpt.old-" + dead, ".ckpt.tmp-" + live}) {
+    fs::create_directories(dir / n);
+    std::ofstream(dir / n / "half-written.npy") << "partial";
+  }
+  std::ofstream(dir / (".report.json.tmp-" + dead)) << "{";
+  fs::create_directories(dir / ".ckpt.tmp-notapid");  // not a writer's name: not touched
+  std::ofstream(dir / "report.json") << "{}";
+
+  save_checkpoint(dir / "ckpt", model(8, 2.0f));
+  std::vector<std::string> left = leftovers(dir.path);
+  std::sort(left.begin(), left.end());
+  CHECK(left == std::vector<std::string>{".ckpt.tmp-" + live, ".ckpt.tmp-notapid", ".report.json.tmp-" + dead});
+  CHECK(saved_value(dir / "ckpt", 8) == 2.0f);
+
+  write_json_file(dir / "report.json", json{{"ok", true}});  // the file writer clears its own name's temporaries
+  left = leftovers(dir.path);
+  std::sort(left.begin(), left.end());
+  CHECK(left == std::vector<std::string>{".ckpt.tmp-" + live, ".ckpt.tmp-notapid"});
 }

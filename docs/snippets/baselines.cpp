@@ -92,12 +92,13 @@ int main() {
   print("DisCoRL", disco_stages);
   std::printf("DisCoRL reverse KL to expert 0: %.4f\n", disco_stages[1].metrics.at("kl/reach0"));
 
-  // Finetune+EWC: the online loop with the EWC penalty on the actor as stage hooks.
+  // Finetune+EWC: the online loop with the EWC penalty on the actor as its regulariser.
   auto penalty = std::make_shared<EwcPenalty<float>>(/*lambda=*/1.0);
   EwcConfig ewc;
   ewc.fisher = FisherConfig{200, 64};  // minibatches, batch (the paper: 1000 x 256)
-  InteractiveDistillation<float> ewc_run(reach.tasks(), finetune_config(), seed, "runs/ewc", nullptr);
-  ewc_run.set_hooks(ewc_stage_hooks(penalty, ewc, seed));
+  ContinualMethod<float> finetune_ewc;
+  finetune_ewc.regulariser = std::make_shared<EwcRegulariser<float>>(penalty, ewc);
+  InteractiveDistillation<float> ewc_run(reach.tasks(), finetune_ewc, finetune_config(), seed, "runs/ewc", nullptr);
   ewc_run.run();
   std::printf("EWC: %zu consolidated tasks, penalty at the last actor update %.3g\n", penalty->tasks(), penalty->last_value());
 

@@ -43,7 +43,7 @@ int main() {
     straight = method.run();  // resumes: stage 0 is read back, only stage 1 is trained
     if (straight.size() != 2 || method.archives().size() != 2) return 1;
     if (straight[0].distill_updates != 0 || straight[1].distill_updates == 0) return 1;  // nothing to distil in stage 0
-    if (method.teacher_cache().tasks().size() != 1) return 1;  // stage 1's teacher on task 0's archive
+    if (straight[1].teacher_kl.size() != 1) return 1;  // stage 1's drift from its teacher on task 0's archive
   }
   for (std::size_t k = 0; k < straight.size(); ++k) {
     const StageResult& r = straight[k];

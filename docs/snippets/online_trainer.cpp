@@ -42,7 +42,7 @@ TrainerConfig trainer_config(long long budget, bool last_session) {
   t.restore_best = last_session;  // a session to be continued must not hand over its best parameters
   t.eval_interval = 250;     // env steps between deterministic evaluations
   t.eval_episodes = 20;
-  t.log_interval = 500;      // progress lines on the log stream
+  t.log_interval = 500;      // env steps between progress points
   t.checkpoint_dir = "ckpt";  // at the first episode end after every checkpoint_interval (5000) steps, and when run() ends
   return t;
 }
@@ -50,6 +50,7 @@ TrainerConfig trainer_config(long long budget, bool last_session) {
 int main() {
   const std::uint64_t seed = 1;
   std::filesystem::remove_all("ckpt");  // start fresh
+  StreamProgress progress(std::cerr);  // progress lines on stderr; without a sink the trainer is silent
 
   // First session: stopped after 300 env steps (the budget), checkpoint written.
   long long steps_before = 0, interventions_before = 0;
@@ -58,7 +59,7 @@ int main() {
     PointReachOperator scripted(env, derive_seed(seed, 99, 0));
     CountingOperator op(scripted);
     Rlpd<float> learner(env.observation_spec(), env.action_dim(), small_learner(), seed);
-    OnlineTrainer<float> trainer(env, &op, learner, trainer_config(300, false), seed, &std::cerr);
+    OnlineTrainer<float> trainer(env, &op, learner, trainer_config(300, false), seed, &progress);
     const TrainerState& s = trainer.run();
     std::printf("session 1: %lld env steps, %lld episodes, %lld interventions, demo buffer %lld\n", s.env_steps, s.episodes,
                 s.interventions, (long long)trainer.demo().size());
@@ -72,7 +73,7 @@ int main() {
   PointReachOperator scripted(env, derive_seed(seed, 99, 0));
   CountingOperator op(scripted);
   Rlpd<float> learner(env.observation_spec(), env.action_dim(), small_learner(), seed);
-  OnlineTrainer<float> trainer(env, &op, learner, trainer_config(2000, true), seed, &std::cerr);
+  OnlineTrainer<float> trainer(env, &op, learner, trainer_config(2000, true), seed, &progress);
   trainer.resume("ckpt");
   if (trainer.state().env_steps != steps_before) return 1;
   const TrainerState& s = trainer.run();

@@ -46,7 +46,7 @@ ContinualConfig method_config(const std::string& method, ContinualConfig c) {
     c.archive.capacity = 0;  // every transition: the offline methods' data
     c.archive.capacity_bytes = 0;
   } else if (method == "ewc") {
-    c.distill = false;  // Finetune with the EWC penalty (stage hooks)
+    c.distill = false;  // Finetune with the EWC penalty (its regulariser)
   } else if (!is_offline_method(method)) {
     throw std::invalid_argument("unknown method '" + method + "' (" + method_names + ")");
   }
@@ -95,12 +95,15 @@ std::vector<std::string> task_names(const Suite& suite) {
 // An online method's run, resumed after the last completed stage saved under `out`.
 RunReport run_online(const std::string& method, const Suite& suite, const ContinualConfig& cfg, const BaselineOptions& o,
                      const json& config, std::uint64_t seed, const std::string& out) {
-  InteractiveDistillation<float> runner(suite.tasks(), cfg, seed, out, &std::cerr);
+  ContinualMethod<float> parts = InteractiveDistillation<float>::method_from_config(cfg);
   if (method == "ewc") {
     EwcConfig ec;
     ec.fisher = o.ewc.fisher;
-    runner.set_hooks(ewc_stage_hooks(std::make_shared<EwcPenalty<float>>(o.ewc.lambda), ec, seed));
-  } else if (method == "experts") {
+    parts.regulariser = std::make_shared<EwcRegulariser<float>>(std::make_shared<EwcPenalty<float>>(o.ewc.lambda), ec);
+  }
+  StreamProgress progress(std::cerr);
+  InteractiveDistillation<float> runner(suite.tasks(), parts, cfg, seed, out, &progress);
+  if (method == "experts") {
     runner.set_hooks(expert_snapshot_hooks(std::make_shared<std::vector<PolicySnapshot<float>>>()));
   }
   return make_run_report(method, config, seed, task_names(suite), runner.run(), cfg.eval_sets, cfg.eval_episodes,
@@ -117,7 +120,8 @@ RunReport run_offline_method(const std::string& method, const Suite& suite, cons
     throw std::invalid_argument("--out must differ from --data (the experts run's report would be overwritten)");
   check_expert_run(data, config, seed, method == "discorl");
   const ExpertRunData<float> d = load_expert_run<float>(data, task_names(suite), method == "discorl");
-  const std::vector<OfflineStageResult> stages = run_offline(method, suite.tasks(), cfg, o, d, seed, &std::cerr);
+  StreamProgress progress(std::cerr);
+  const std::vector<OfflineStageResult> stages = run_offline(method, suite.tasks(), cfg, o, d, seed, &progress);
   std::filesystem::create_directories(out);
   write_json_file(std::filesystem::path(out) / "offline_stages.json", offline_stages_json(stages));
   return make_run_report(method, config, seed, task_names(suite), stages, cfg.eval_sets, cfg.eval_episodes);

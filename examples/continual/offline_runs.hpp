@@ -58,7 +58,7 @@ inline void check_expert_run(const std::filesystem::path& data, const cider::jso
 template <class T>
 std::vector<cider::OfflineStageResult> run_offline(const std::string& method, const std::vector<cider::ContinualTask>& tasks,
                                                    const cider::ContinualConfig& cfg, const BaselineOptions& o,
-                                                   const cider::ExpertRunData<T>& data, std::uint64_t seed, std::ostream* log) {
+                                                   const cider::ExpertRunData<T>& data, std::uint64_t seed, cider::ProgressSink* progress) {
   using namespace cider;
   OfflineRunConfig run;
   run.eval_sets = cfg.eval_sets;
@@ -71,7 +71,7 @@ std::vector<cider::OfflineStageResult> run_offline(const std::string& method, co
     c.batch = cfg.rlpd.batch_size;
     c.adam = cfg.rlpd.adam;
     c.run = run;
-    SequentialBC<T> bc(tasks, data.datasets, c, seed, log);
+    SequentialBC<T> bc(tasks, data.datasets, c, seed, progress);
     return bc.run();
   }
   if (method == "td3bc" || method == "sac_offline") {
@@ -82,7 +82,7 @@ std::vector<cider::OfflineStageResult> run_offline(const std::string& method, co
     c.td3bc = o.offline.td3bc;
     c.steps = o.offline.rl_steps;
     c.run = run;
-    SequentialOfflineRL<T> rl(tasks, data.datasets, c, seed, log);
+    SequentialOfflineRL<T> rl(tasks, data.datasets, c, seed, progress);
     return rl.run();
   }
   if (method == "discorl") {
@@ -95,7 +95,7 @@ std::vector<cider::OfflineStageResult> run_offline(const std::string& method, co
     c.sampling = cfg.sampling;
     c.warm_start = o.offline.discorl_warm_start;
     c.run = run;
-    DisCoRL<T> disco(tasks, data.datasets, data.experts, c, seed, log);
+    DisCoRL<T> disco(tasks, data.datasets, data.experts, c, seed, progress);
     return disco.run();
   }
   throw std::invalid_argument("run_offline: '" + method + "' is not an offline method (bc, td3bc, sac_offline, discorl)");

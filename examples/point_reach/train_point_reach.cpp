@@ -52,7 +52,8 @@ int main(int argc, char** argv) {
     tc.log_interval = eval_interval;
     tc.learner_steps_per_env_step = no_learning ? 0 : 1;
     tc.checkpoint_dir = checkpoint;
-    cider::OnlineTrainer<float> trainer(env, &op, learner, tc, seed);
+    cider::StreamProgress progress(std::cerr);
+    cider::OnlineTrainer<float> trainer(env, &op, learner, tc, seed, &progress);
     if (!resume.empty()) trainer.resume(resume);
     const cider::TrainerState& s = trainer.run();
     std::cout << "solved " << (s.solved ? "yes" : "no") << " at env step " << s.solved_at << ", " << s.env_steps

@@ -1,8 +1,9 @@
 #pragma once
 // One distillation update of a student: a batch of archived states drawn by a TaskSampler, the
 // teacher's cached outputs on them, the distillation loss, backward, one step of the student's
-// optimiser. CIDER's retention stream (InteractiveDistillation) and DisCoRL's offline
-// consolidation both run it; it keeps its buffers between calls.
+// optimiser. CIDER's retention objective (TeacherDistillation) and DisCoRL's offline
+// consolidation both run it; it keeps its buffers between calls. batch_loss() is the update
+// without its optimiser step, for a caller that owns the tape and the loss.
 
 #include "cider/algo/actor_critic.hpp"
 #include "cider/data/observation_batch.hpp"
@@ -25,9 +26,25 @@ class DistillationStep {
   // error). Returns the batch's loss.
   double update(ActorCritic<T>& student, Adam<T>& adam, GroupMask mask, DistillLoss loss, TaskSampler& sampler,
                 const std::vector<Archive>& states, const std::vector<typename TeacherCache<T>::Task>& teacher, Eigen::Index batch) {
+    tape_.reset(mask);
+    const Var<T> l = batch_loss(tape_, student, sampler, states, teacher, batch,
+                                [loss](const GaussianParams<T>& s, Var<T> mean, Var<T> log_std, const std::vector<int>&) {
+                                  return distill_loss(loss, s, mean, log_std);
+                                });
+    tape_.backward(l);
+    adam.step(student.store);
+    return double(l.value()(0, 0));
+  }
+
+  // The loss on one drawn batch, built on `tape`: loss_of(student outputs, teacher mean, teacher
+  // log std, the task of each column) -> 1x1.
+  template <class LossOf>
+  Var<T> batch_loss(Tape<T>& tape, ActorCritic<T>& student, TaskSampler& sampler, const std::vector<Archive>& states,
+                    const std::vector<typename TeacherCache<T>::Task>& teacher, Eigen::Index batch, LossOf&& loss_of) {
     batch_.resize(states.at(0).transitions.spec(), batch);
     mean_.resize(student.action_dim(), batch);
     log_std_.resize(student.action_dim(), batch);
+    column_task_.resize(std::size_t(batch));
     for (Eigen::Index j = 0; j < batch; ++j) {
       const TaskSampler::Draw d = sampler.draw();
       const auto task = std::size_t(d.task);
@@ -38,19 +55,17 @@ class DistillationStep {
       batch_.set(states[task].transitions, j, i);
       mean_.col(j) = teacher[task].mean.col(i);
       log_std_.col(j) = teacher[task].log_std.col(i);
+      column_task_[std::size_t(j)] = int(task);
     }
-    tape_.reset(mask);
-    const Var<T> z = batch_.features(tape_, student.encoder, student.store);
-    const Var<T> l = distill_loss(loss, student.policy.forward(tape_, student.store, z), tape_.view(mean_.data(), mean_.rows(), mean_.cols()),
-                                  tape_.view(log_std_.data(), log_std_.rows(), log_std_.cols()));
-    tape_.backward(l);
-    adam.step(student.store);
-    return double(l.value()(0, 0));
+    const Var<T> z = batch_.features(tape, student.encoder, student.store);
+    return loss_of(student.policy.forward(tape, student.store, z), tape.view(mean_.data(), mean_.rows(), mean_.cols()),
+                   tape.view(log_std_.data(), log_std_.rows(), log_std_.cols()), column_task_);
   }
 
  private:
   ObservationBatch<T> batch_;
   Matrix<T> mean_, log_std_;
+  std::vector<int> column_task_;
   Tape<T> tape_;
 };
 

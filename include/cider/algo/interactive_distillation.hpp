@@ -1,32 +1,31 @@
 #pragma once
-// Interactive Distillation (Algorithm 1 of the paper) and the Finetune family, over a sequence of
-// tasks. Stage k:
-//   1. if k > 0: the current policy is the frozen teacher; its outputs on every archived state of
-//      tasks < k are cached (TeacherCache, keyed by the teacher's parameter hash);
+// The continual stage loop: Interactive Distillation (Algorithm 1 of the paper) and the Finetune
+// family, over a sequence of tasks, as compositions of the parts in continual_method.hpp. Stage k:
+//   1. if k > 0, the retention objective begins the stage while the current policy is still the
+//      previous stage's (CIDER: the frozen teacher's outputs on every archived state are cached);
 //   2. the policy continues from the previous stage (or restarts from scratch at `scratch_stage`);
-//   3. a fresh replay buffer; online RLPD with the operator; after every learner step,
-//      `distill_ratio` distillation updates on task-balanced batches of cached teacher outputs
-//      (a ratio of 0.5 makes one update every other step), on the distillation stream's own tape
-//      and Adam, routed by the config's router;
-//   4. the stage ends on the success criterion or the step budget; the task is archived and every
-//      seen task is evaluated (S[i][k] from eval_sets x eval_episodes deterministic episodes).
-// With distill = false this is Finetune; with replay_old = true old tasks' transitions are mixed
-// into the replay buffer (Finetune+Replay). After each stage the learner, the archives and the
+//   3. a fresh replay buffer (preloaded by the replay policy, if any); the regulariser begins the
+//      stage; online RLPD with the operator; after every learner step, `distill_ratio` updates of
+//      the retention objective (a ratio of 0.5 makes one update every other step), on the
+//      distillation stream's own tape and Adam, routed by the config's router;
+//   4. the stage ends on the success criterion or the step budget; the regulariser ends its
+//      training, the task is archived and every seen task is evaluated (S[i][k] from eval_sets x
+//      eval_episodes deterministic episodes).
+// Without an explicit ContinualMethod the config chooses the parts: distill = true is CIDER
+// (TeacherDistillation with the config's loss, sampling and batch), false Finetune; replay_old
+// adds ArchiveReplay (Finetune+Replay). After each stage the learner, the archives and the
 // progress are saved under run_dir; run() resumes after the last completed stage.
 
+#include "cider/algo/archive_replay.hpp"
 #include "cider/algo/config_json.hpp"
-#include "cider/algo/distillation_step.hpp"
-#include "cider/algo/online_trainer.hpp"
-#include "cider/data/archive_store.hpp"
-#include "cider/data/task_sampler.hpp"
-#include "cider/data/teacher_cache.hpp"
-#include "cider/losses/distill.hpp"
+#include "cider/algo/continual_method.hpp"
+#include "cider/algo/teacher_distillation.hpp"
+#include "cider/eval/metrics.hpp"
+#include "cider/eval/progress.hpp"
 
 #include <filesystem>
 #include <functional>
-#include <iomanip>
 #include <memory>
-#include <sstream>
 
 namespace cider {
 
@@ -70,18 +69,11 @@ struct ContinualConfig {
   }
 };
 
-// One task of the sequence: its environment and operator (not owned).
-struct ContinualTask {
-  std::string name;
-  Env* env;
-  Operator* op;
-};
-
 template <class T>
 class InteractiveDistillation;
 
-// Extension points for methods built on the same loop (EWC computes its Fisher after a stage and
-// installs a gradient hook before the next). Either may be empty.
+// Observers of the loop (e.g. the experts run's policy snapshots), called where the regulariser
+// is. Either may be empty.
 template <class T>
 struct StageHooks {
   std::function<void(InteractiveDistillation<T>&, std::size_t stage)> before_stage;  // after the learner is set up
@@ -101,13 +93,20 @@ struct StageResult {
 template <class T>
 class InteractiveDistillation {
  public:
+  // The parts chosen by the config (see the header comment).
   InteractiveDistillation(std::vector<ContinualTask> tasks, ContinualConfig config, std::uint64_t seed, std::filesystem::path run_dir,
-                          std::ostream* log = &std::cerr)
+                          ProgressSink* progress = nullptr)
+      : InteractiveDistillation(std::move(tasks), method_from_config((config.validate(), config)), config, seed, std::move(run_dir), progress) {}
+
+  // An explicit composition; config.distill and config.replay_old are not consulted.
+  InteractiveDistillation(std::vector<ContinualTask> tasks, ContinualMethod<T> method, ContinualConfig config, std::uint64_t seed,
+                          std::filesystem::path run_dir, ProgressSink* progress = nullptr)
       : tasks_(std::move(tasks)),
+        method_(std::move(method)),
         config_((config.validate(), std::move(config))),
         seed_(seed),
         run_dir_(std::move(run_dir)),
-        log_(log),
+        progress_(progress),
         archives_(run_dir_ / "archives") {
     if (tasks_.empty()) throw std::invalid_argument("InteractiveDistillation: no tasks");
     for (const ContinualTask& t : tasks_) {
@@ -126,10 +125,21 @@ class InteractiveDistillation {
     return results_;
   }
 
-  // One distillation update on a balanced batch of cached teacher outputs; returns the loss.
+  // One update of the retention objective (during a stage k > 0); returns its loss.
   double distill_update() {
-    return distill_step_.update(learner_->model(), *distill_adam_, distill_mask_, config_.loss, *sampler_, archives_.archives(),
-                                cache_.tasks(), config_.distill_batch);
+    if (!method_.retention || !distill_adam_) throw std::logic_error("InteractiveDistillation::distill_update outside a retention stage");
+    distill_tape_.reset(distill_mask_);
+    const Var<T> l = method_.retention->loss(distill_tape_, learner_->model());
+    distill_tape_.backward(l);
+    distill_adam_->step(learner_->model().store);
+    return double(l.value()(0, 0));
+  }
+
+  static ContinualMethod<T> method_from_config(const ContinualConfig& c) {
+    ContinualMethod<T> m;
+    if (c.distill) m.retention = std::make_shared<TeacherDistillation<T>>(c.loss, c.sampling, c.distill_batch);
+    if (c.replay_old) m.replay = std::make_shared<ArchiveReplay>();
+    return m;
   }
 
   void set_hooks(StageHooks<T> hooks) { hooks_ = std::move(hooks); }
@@ -137,7 +147,7 @@ class InteractiveDistillation {
   Rlpd<T>& learner() { return *learner_; }
   const std::vector<StageResult>& results() const { return results_; }
   const ArchiveStore& archives() const { return archives_; }
-  const TeacherCache<T>& teacher_cache() const { return cache_; }
+  const ContinualMethod<T>& method() const { return method_; }
   const ContinualConfig& config() const { return config_; }
   const std::vector<ContinualTask>& tasks() const { return tasks_; }
 
@@ -159,9 +169,9 @@ class InteractiveDistillation {
   void run_stage(std::size_t k) {
     const auto start = std::chrono::steady_clock::now();
     const ContinualTask& task = tasks_[k];
-    if (log_) *log_ << "=== stage " << k + 1 << "/" << tasks_.size() << ": " << task.name << " ===\n";
-    const bool distilling = config_.distill && k > 0;
-    if (distilling) prepare_distillation();
+    if (progress_) progress_->note("", "=== stage " + std::to_string(k + 1) + "/" + std::to_string(tasks_.size()) + ": " + task.name + " ===");
+    const bool distilling = method_.retention && k > 0;
+    if (distilling) method_.retention->begin_stage(context(k));
     if (k > 0 && (int(k) == config_.scratch_stage || config_.scratch_every_stage))
       learner_ = make_learner(derive_seed(seed_, seed_streams::stage_initialisation, k));  // the policy restarts from a fresh initialisation
     if (distilling) {
@@ -171,12 +181,9 @@ class InteractiveDistillation {
 
     TrainerConfig tc = config_.trainer;
     tc.checkpoint_dir.clear();
-    if (config_.replay_old)
-      for (const Archive& a : archives_.archives()) tc.online_capacity += a.transitions.size();
-    OnlineTrainer<T> trainer(*task.env, task.op, *learner_, tc, derive_seed(seed_, seed_streams::stage_trainer, k), log_);
-    if (config_.replay_old)
-      for (const Archive& a : archives_.archives())
-        for (Eigen::Index i = 0; i < a.transitions.size(); ++i) append_transition(a.transitions, i, trainer.online());
+    if (method_.replay) tc.online_capacity += method_.replay->preload_size(archives_);
+    OnlineTrainer<T> trainer(*task.env, task.op, *learner_, tc, derive_seed(seed_, seed_streams::stage_trainer, k), progress_);
+    if (method_.replay) method_.replay->preload(archives_, trainer.online());
     const Eigen::Index preloaded = trainer.online().size();
 
     StageResult result;
@@ -193,21 +200,21 @@ class InteractiveDistillation {
           ++loss_count;
         }
       });
-      trainer.set_log_suffix([&] {
-        if (loss_count == 0) return std::string();
-        std::ostringstream s;
-        s << std::setprecision(3) << " distill " << loss_sum / double(loss_count);
+      trainer.set_extra_metrics([&](std::vector<ProgressMetric>& metrics) {
+        if (loss_count == 0) return;
+        metrics.push_back({"distill", loss_sum / double(loss_count)});
         loss_sum = 0;
         loss_count = 0;
-        return s.str();
       });
     }
+    if (method_.regulariser) method_.regulariser->begin_stage(context(k));
     if (hooks_.before_stage) hooks_.before_stage(*this, k);
     result.training = trainer.run();
+    if (method_.regulariser) method_.regulariser->end_training(context(k), trainer);
     if (hooks_.after_training) hooks_.after_training(*this, k, trainer);
     if (distilling) {
-      const ActorCritic<T>& m = learner_->model();
-      result.teacher_kl = cache_.drift(m.encoder, m.policy, m.store, archives_.archives());
+      result.teacher_kl = method_.retention->drift(context(k));
+      distill_adam_.reset();
     }
 
     Archive archive = archive_stage(task.name, trainer, preloaded, result.training, k);
@@ -216,7 +223,7 @@ class InteractiveDistillation {
     for (std::size_t i = 0; i <= k; ++i) result.eval_sets.push_back(evaluate_task(i));
     result.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     results_.push_back(std::move(result));
-    if (log_) log_stage(k);
+    if (progress_) log_stage(k);
     save_progress();
   }
 
@@ -235,34 +242,19 @@ class InteractiveDistillation {
                         config_.archive, derive_seed(seed_, seed_streams::stage_archive, k));
   }
 
-  void prepare_distillation() {
-    const ActorCritic<T>& m = learner_->model();
-    const std::uint64_t hash = parameter_hash(m.store, {groups::encoder, groups::actor});
-    const auto cache_dir = run_dir_ / "teacher_cache";
-    if (!cache_.load(cache_dir, hash, archives_.archives())) {
-      cache_.build(m.encoder, m.policy, m.store, archives_.archives(), hash);
-      cache_.save(cache_dir);
-    }
-    std::vector<long long> sizes;
-    for (const Archive& a : archives_.archives()) sizes.push_back(a.transitions.size());
-    sampler_ = std::make_unique<TaskSampler>(sizes, config_.sampling, derive_seed(seed_, seed_streams::distillation_sampler, archives_.size()));
-  }
+  StageContext<T> context(std::size_t k) { return {k, tasks_, *learner_, archives_, run_dir_, seed_}; }
 
   void log_stage(std::size_t k) const {
     const StageResult& r = results_[k];
-    *log_ << "stage " << k + 1 << " (" << r.task << "): " << r.training.env_steps << " env steps, solved "
-          << (r.training.solved ? "yes" : "no") << ", " << r.distill_updates << " distillation updates, " << r.wall_seconds
-          << " s; success on seen tasks:";
-    for (std::size_t i = 0; i < r.eval_sets.size(); ++i) {
-      double m = 0;
-      for (double v : r.eval_sets[i]) m += v;
-      *log_ << " " << tasks_[i].name << "=" << m / double(r.eval_sets[i].size());
-    }
+    std::string line = "stage " + std::to_string(k + 1) + " (" + r.task + "): " + std::to_string(r.training.env_steps) + " env steps, solved " +
+                       (r.training.solved ? "yes" : "no") + ", " + std::to_string(r.distill_updates) + " distillation updates, " +
+                       StreamProgress::format(r.wall_seconds) + " s; success on seen tasks:";
+    for (std::size_t i = 0; i < r.eval_sets.size(); ++i) line += " " + tasks_[i].name + "=" + StreamProgress::format(mean_of(r.eval_sets[i]));
     if (!r.teacher_kl.empty()) {
-      *log_ << "; KL(policy || teacher) on earlier tasks' archives:";
-      for (std::size_t i = 0; i < r.teacher_kl.size(); ++i) *log_ << " " << tasks_[i].name << "=" << r.teacher_kl[i];
+      line += "; KL(policy || teacher) on earlier tasks' archives:";
+      for (std::size_t i = 0; i < r.teacher_kl.size(); ++i) line += " " + tasks_[i].name + "=" + StreamProgress::format(r.teacher_kl[i]);
     }
-    *log_ << "\n";
+    progress_->note("", line);
   }
 
   json progress_json() const {
@@ -313,21 +305,20 @@ class InteractiveDistillation {
     learner_->stage_restore(r, restore);
     restore.commit();
     results_ = std::move(results);
-    if (log_) *log_ << "resumed " << run_dir_.string() << " after stage " << results_.size() << "\n";
+    if (progress_) progress_->note("", "resumed " + run_dir_.string() + " after stage " + std::to_string(results_.size()));
   }
 
   std::vector<ContinualTask> tasks_;
+  ContinualMethod<T> method_;
   ContinualConfig config_;
   std::uint64_t seed_;
   std::filesystem::path run_dir_;
-  std::ostream* log_;
+  ProgressSink* progress_;
   ArchiveStore archives_;
   std::unique_ptr<Rlpd<T>> learner_;
-  TeacherCache<T> cache_;
-  std::unique_ptr<TaskSampler> sampler_;
   GroupMask distill_mask_;
   std::unique_ptr<Adam<T>> distill_adam_;
-  DistillationStep<T> distill_step_;
+  Tape<T> distill_tape_;
   std::vector<StageResult> results_;
   StageHooks<T> hooks_;
 };

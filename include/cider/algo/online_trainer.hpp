@@ -10,14 +10,12 @@
 #include "cider/detail/config_reader.hpp"
 #include "cider/detail/seed.hpp"
 #include "cider/eval/evaluate.hpp"
+#include "cider/eval/progress.hpp"
 #include "cider/nn/policy_runner.hpp"
 
 #include <chrono>
 #include <deque>
 #include <functional>
-#include <iomanip>
-#include <iostream>
-#include <sstream>
 
 namespace cider {
 
@@ -151,17 +149,19 @@ class OnlineTrainer {
  public:
   // Runs after every learner step (Interactive Distillation adds its updates here).
   using AfterLearnerStep = std::function<void()>;
-  // Extra text for each progress line (e.g. " | distill 0.012"), called when a line is written.
-  using LogSuffix = std::function<std::string()>;
+  // Appends metrics of the caller's to each progress point (e.g. the distillation loss).
+  using ExtraMetrics = std::function<void(std::vector<ProgressMetric>&)>;
 
+  // Progress points every config.log_interval env steps and at every evaluation go to `progress`
+  // (none: silent).
   OnlineTrainer(Env& env, Operator* op, Rlpd<T>& learner, TrainerConfig config, std::uint64_t seed,
-                std::ostream* log = &std::cerr)
+                ProgressSink* progress = nullptr)
       : env_(env),
         operator_(op),
         learner_(learner),
         config_((config.validate(), std::move(config))),
         seed_(seed),
-        log_(log),
+        progress_(progress),
         online_(env.observation_spec(), env.action_dim(), config_.online_capacity),
         demo_(env.observation_spec(), env.action_dim(), config_.demo_capacity),
         runner_(learner.model().encoder, learner.model().policy, learner.model().store) {
@@ -173,7 +173,7 @@ class OnlineTrainer {
   }
 
   void set_after_learner_step(AfterLearnerStep f) { after_step_ = std::move(f); }
-  void set_log_suffix(LogSuffix f) { log_suffix_ = std::move(f); }
+  void set_extra_metrics(ExtraMetrics f) { extra_metrics_ = std::move(f); }
 
   // Trains until the success criterion holds (if stop_on_success) or the env-step budget is spent.
   const TrainerState& run() {
@@ -297,9 +297,10 @@ class OnlineTrainer {
     ParamStore<T>& store = learner_.model().store;
     for (int g = 0; g < store.num_groups(); ++g) store.values(g) = best_.at(std::size_t(g));
     state_.restored_best = true;
-    if (log_ && config_.log_interval > 0)
-      *log_ << "[" << env_.name() << "] criterion not met: restored the parameters of the evaluation at step " << state_.best_at
-            << " (success " << state_.best_success << ", last " << state_.curve.back().success << ")\n";
+    if (progress_ && config_.log_interval > 0)
+      progress_->note(env_.name(), "criterion not met: restored the parameters of the evaluation at step " + std::to_string(state_.best_at) +
+                                       " (success " + StreamProgress::format(state_.best_success) + ", last " +
+                                       StreamProgress::format(state_.curve.back().success) + ")");
   }
 
   template <class Elapsed>
@@ -341,22 +342,27 @@ class OnlineTrainer {
   }
 
   void log_line(const char* what) const {
-    if (!log_ || config_.log_interval == 0) return;
+    if (!progress_ || config_.log_interval == 0) return;
     double recent = 0;
     for (int s : state_.recent_success) recent += s;
     if (!state_.recent_success.empty()) recent /= double(state_.recent_success.size());
     const double per_step = state_.env_steps ? state_.wall_seconds / double(state_.env_steps) : 0;
-    const double left = per_step * double(std::max(0LL, config_.max_env_steps - state_.env_steps));
-    std::ostringstream line;
-    line << std::fixed << std::setprecision(3) << "[" << env_.name() << "] " << what << " step " << state_.env_steps << "/"
-         << config_.max_env_steps << " ep " << state_.episodes << " train-success(20) " << recent;
-    if (!state_.curve.empty()) line << " eval " << state_.curve.back().success;
-    line << " | Q " << state_.last_stats.q_mean << " critic " << state_.last_stats.critic_loss << " alpha "
-         << std::setprecision(4) << state_.last_stats.temperature << " H " << std::setprecision(2) << state_.last_stats.entropy;
-    if (log_suffix_) line << log_suffix_();
-    line << " | interventions " << state_.interventions << " | " << std::setprecision(1) << state_.wall_seconds << " s, <= "
-         << left << " s left\n";
-    *log_ << line.str() << std::flush;
+    ProgressPoint p;
+    p.source = env_.name();
+    p.phase = what;
+    p.step = state_.env_steps;
+    p.budget = config_.max_env_steps;
+    p.metrics = {{"ep", double(state_.episodes)}, {"train-success(20)", recent}};
+    if (!state_.curve.empty()) p.metrics.push_back({"eval", state_.curve.back().success});
+    p.metrics.insert(p.metrics.end(), {{"Q", state_.last_stats.q_mean},
+                                       {"critic", state_.last_stats.critic_loss},
+                                       {"alpha", state_.last_stats.temperature},
+                                       {"H", state_.last_stats.entropy}});
+    if (extra_metrics_) extra_metrics_(p.metrics);
+    p.metrics.push_back({"interventions", double(state_.interventions)});
+    p.elapsed_seconds = state_.wall_seconds;
+    p.remaining_seconds = per_step * double(std::max(0LL, config_.max_env_steps - state_.env_steps));
+    progress_->point(p);
   }
 
   Env& env_;
@@ -364,13 +370,13 @@ class OnlineTrainer {
   Rlpd<T>& learner_;
   TrainerConfig config_;
   std::uint64_t seed_;
-  std::ostream* log_;
+  ProgressSink* progress_;
   ReplayBuffer online_, demo_;
   PolicyRunner<T> runner_;
   TrainerState state_;
   std::vector<VectorX<T>> best_;  // parameters of every group at state_.best_at
   AfterLearnerStep after_step_;
-  LogSuffix log_suffix_;
+  ExtraMetrics extra_metrics_;
 };
 
 }  // namespace cider

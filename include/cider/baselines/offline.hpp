@@ -29,9 +29,7 @@
 
 #include <chrono>
 #include <cstdio>
-#include <iomanip>
 #include <map>
-#include <sstream>
 
 namespace cider {
 
@@ -70,11 +68,11 @@ class OfflineSequence {
       const auto start = std::chrono::steady_clock::now();
       OfflineStageResult r;
       r.task = tasks_[k].name;
-      if (log_) *log_ << "=== " << method_ << " stage " << k + 1 << "/" << tasks_.size() << ": " << r.task << " ===\n";
+      if (progress_) progress_->note("", "=== " + method_ + " stage " + std::to_string(k + 1) + "/" + std::to_string(tasks_.size()) + ": " + r.task + " ===");
       train_stage(k, r);
       for (std::size_t i = 0; i <= k; ++i) r.eval_sets.push_back(evaluate_task(i));
       r.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-      if (log_) log_stage(r);
+      if (progress_) log_stage(r);
       results_.push_back(std::move(r));
     }
     return results_;
@@ -95,8 +93,8 @@ class OfflineSequence {
 
  protected:
   OfflineSequence(std::string method, std::vector<ContinualTask> tasks, const std::vector<Archive>& datasets, OfflineRunConfig run,
-                  std::uint64_t seed, std::ostream* log)
-      : method_(std::move(method)), tasks_(std::move(tasks)), datasets_(datasets), run_((run.validate(), run)), seed_(seed), log_(log) {
+                  std::uint64_t seed, ProgressSink* progress)
+      : method_(std::move(method)), tasks_(std::move(tasks)), datasets_(datasets), run_((run.validate(), run)), seed_(seed), progress_(progress) {
     if (tasks_.empty()) throw std::invalid_argument(method_ + ": no tasks");
     if (datasets_.size() != tasks_.size())
       throw std::invalid_argument(method_ + ": " + std::to_string(datasets_.size()) + " datasets for " + std::to_string(tasks_.size()) + " tasks");
@@ -136,7 +134,7 @@ class OfflineSequence {
       ++n;
       if (run_.loss_log_interval > 0 && (s % run_.loss_log_interval == 0 || s == calls)) {
         r.loss_curve.emplace_back(r.gradient_steps + s * steps_per_call, sum / double(n));
-        if (log_)
+        if (progress_)
           log_progress(r, s * steps_per_call, calls * steps_per_call,
                        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
         sum = 0;
@@ -149,26 +147,27 @@ class OfflineSequence {
   ObservationSpec spec() const { return tasks_[0].env->observation_spec(); }
   int action_dim() const { return tasks_[0].env->action_dim(); }
   std::uint64_t seed() const { return seed_; }
-  std::ostream* log() const { return log_; }
+  ProgressSink* progress() const { return progress_; }
 
  private:
   void log_progress(const OfflineStageResult& r, long long s, long long steps, double seconds) const {
-    std::ostringstream line;
-    line << "[" << method_ << " " << r.task << "] gradient step " << s << "/" << steps << " loss " << std::setprecision(4)
-         << r.loss_curve.back().second << " | " << std::fixed << std::setprecision(1) << seconds << " s, <= "
-         << seconds / double(s) * double(steps - s) << " s left\n";
-    *log_ << line.str();
+    ProgressPoint p;
+    p.source = method_ + " " + r.task;
+    p.phase = "gradient";
+    p.step = s;
+    p.budget = steps;
+    p.metrics = {{"loss", r.loss_curve.back().second}};
+    p.elapsed_seconds = seconds;
+    p.remaining_seconds = seconds / double(s) * double(steps - s);
+    progress_->point(p);
   }
 
   void log_stage(const OfflineStageResult& r) const {
-    *log_ << method_ << " " << r.task << ": " << r.gradient_steps << " gradient steps on " << r.training_transitions
-          << " transitions, last loss " << r.last_loss << ", " << r.wall_seconds << " s; success on seen tasks:";
-    for (std::size_t i = 0; i < r.eval_sets.size(); ++i) {
-      double m = 0;
-      for (double v : r.eval_sets[i]) m += v;
-      *log_ << " " << tasks_[i].name << "=" << m / double(r.eval_sets[i].size());
-    }
-    *log_ << "\n";
+    std::string line = method_ + " " + r.task + ": " + std::to_string(r.gradient_steps) + " gradient steps on " +
+                       std::to_string(r.training_transitions) + " transitions, last loss " + StreamProgress::format(r.last_loss) + ", " +
+                       StreamProgress::format(r.wall_seconds) + " s; success on seen tasks:";
+    for (std::size_t i = 0; i < r.eval_sets.size(); ++i) line += " " + tasks_[i].name + "=" + StreamProgress::format(mean_of(r.eval_sets[i]));
+    progress_->note("", line);
   }
 
   std::string method_;
@@ -176,7 +175,7 @@ class OfflineSequence {
   const std::vector<Archive>& datasets_;
   OfflineRunConfig run_;
   std::uint64_t seed_;
-  std::ostream* log_;
+  ProgressSink* progress_;
   std::vector<OfflineStageResult> results_;
 };
 
@@ -201,8 +200,8 @@ template <class T>
 class SequentialBC : public OfflineSequence<T> {
  public:
   SequentialBC(std::vector<ContinualTask> tasks, const std::vector<Archive>& datasets, SequentialBcConfig config, std::uint64_t seed,
-               std::ostream* log = &std::cerr)
-      : OfflineSequence<T>("SequentialBC", std::move(tasks), datasets, config.run, seed, log),
+               ProgressSink* progress = nullptr)
+      : OfflineSequence<T>("SequentialBC", std::move(tasks), datasets, config.run, seed, progress),
         config_((config.validate(), std::move(config))),
         model_(this->spec(), this->action_dim(), config_.model, seed),
         mask_(model_.store.mask_of(config_.trained_groups)),
@@ -210,7 +209,7 @@ class SequentialBC : public OfflineSequence<T> {
         rng_(derive_seed(seed, seed_streams::offline_batches, 0)) {
     batch_.resize(this->spec(), config_.batch, this->action_dim());
   }
-  SequentialBC(std::vector<ContinualTask>, std::vector<Archive>&&, SequentialBcConfig, std::uint64_t, std::ostream* = nullptr) = delete;
+  SequentialBC(std::vector<ContinualTask>, std::vector<Archive>&&, SequentialBcConfig, std::uint64_t, ProgressSink* = nullptr) = delete;
 
   ActorCritic<T>& policy() override { return model_; }
   const SequentialBcConfig& config() const { return config_; }
@@ -284,14 +283,14 @@ template <class T>
 class SequentialOfflineRL : public OfflineSequence<T> {
  public:
   SequentialOfflineRL(std::vector<ContinualTask> tasks, const std::vector<Archive>& datasets, SequentialOfflineRlConfig config,
-                      std::uint64_t seed, std::ostream* log = &std::cerr)
-      : OfflineSequence<T>(config.algorithm == OfflineRl::Td3Bc ? "TD3+BC" : "OfflineSAC", std::move(tasks), datasets, config.run, seed, log),
+                      std::uint64_t seed, ProgressSink* progress = nullptr)
+      : OfflineSequence<T>(config.algorithm == OfflineRl::Td3Bc ? "TD3+BC" : "OfflineSAC", std::move(tasks), datasets, config.run, seed, progress),
         config_((config.validate(), std::move(config))),
         learner_(this->spec(), this->action_dim(), config_.rlpd, seed) {
     if (config_.algorithm == OfflineRl::Td3Bc) td3bc_ = std::make_unique<Td3Bc<T>>(learner_, config_.td3bc, derive_seed(seed, seed_streams::td3bc_noise, 0));
   }
   SequentialOfflineRL(std::vector<ContinualTask>, std::vector<Archive>&&, SequentialOfflineRlConfig, std::uint64_t,
-                      std::ostream* = nullptr) = delete;
+                      ProgressSink* = nullptr) = delete;
 
   ActorCritic<T>& policy() override { return learner_.model(); }
   Rlpd<T>& learner() { return learner_; }
@@ -406,8 +405,8 @@ template <class T>
 class DisCoRL : public OfflineSequence<T> {
  public:
   DisCoRL(std::vector<ContinualTask> tasks, const std::vector<Archive>& datasets, std::vector<PolicySnapshot<T>> experts,
-          DisCoRlConfig config, std::uint64_t seed, std::ostream* log = &std::cerr)
-      : OfflineSequence<T>("DisCoRL", std::move(tasks), datasets, config.run, seed, log),
+          DisCoRlConfig config, std::uint64_t seed, ProgressSink* progress = nullptr)
+      : OfflineSequence<T>("DisCoRL", std::move(tasks), datasets, config.run, seed, progress),
         config_((config.validate(), std::move(config))),
         experts_(std::move(experts)),
         teacher_(this->spec(), this->action_dim(), config_.model, seed) {
@@ -418,7 +417,7 @@ class DisCoRL : public OfflineSequence<T> {
     new_student();
   }
   DisCoRL(std::vector<ContinualTask>, std::vector<Archive>&&, std::vector<PolicySnapshot<T>>, DisCoRlConfig, std::uint64_t,
-          std::ostream* = nullptr) = delete;
+          ProgressSink* = nullptr) = delete;
 
   ActorCritic<T>& policy() override { return *student_; }
   const DisCoRlConfig& config() const { return config_; }

@@ -89,7 +89,8 @@ inline std::string tensor_file_name(const std::string& name, std::set<std::strin
 // replace anything that is neither a checkpoint nor an empty directory; a failed commit removes
 // its temporary directory and leaves `dir` as it was. add() copies the data; add_borrowed() does
 // not, and the caller keeps that buffer alive and unchanged until commit(). One writer per target
-// at a time; a crash can leave a stale ".<name>.tmp-*" sibling, never a partial `dir`.
+// at a time; a crash can leave a stale ".<name>.tmp-*" sibling, never a partial `dir`, and the
+// next commit to `dir` removes the siblings of writers that no longer run.
 class CheckpointWriter {
  public:
   explicit CheckpointWriter(std::filesystem::path dir) : dir_(std::move(dir)) {
@@ -139,6 +140,7 @@ class CheckpointWriter {
           (!std::filesystem::is_directory(target) || !detail::is_checkpoint_or_empty_directory(target)))
         throw CheckpointError("refusing to replace '" + target.string() +
                               "': it exists and is not a cider checkpoint (no manifest.json) nor an empty directory");
+      detail::remove_stale_temporaries(target);
       tmp = detail::create_unique_directory(target.parent_path(), "." + target.filename().string() + ".tmp-");
       json tensors = json::array();
       std::set<std::string> taken;

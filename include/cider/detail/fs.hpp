@@ -170,6 +170,40 @@ inline std::string unique_suffix() {
   return buf;
 }
 
+// Removes the temporaries a killed writer of `target` left beside it: siblings named
+// ".<name>.tmp-<pid>-<hex>" or ".<name>.old-<pid>-<hex>" whose process no longer exists. A live
+// process's temporaries (another writer, or a recycled pid) are left alone; removal errors are
+// ignored, as the next writer retries. Returns how many were removed.
+inline int remove_stale_temporaries(const std::filesystem::path& target) {
+  const std::filesystem::path parent = target.parent_path().empty() ? std::filesystem::path(".") : target.parent_path();
+  const std::string name = "." + target.filename().string() + ".";
+  std::error_code ec;
+  std::filesystem::directory_iterator it(parent, ec), end;
+  if (ec) return 0;
+  std::vector<std::filesystem::path> stale;
+  for (; it != end; it.increment(ec)) {
+    if (ec) break;
+    const std::string f = it->path().filename().string();
+    if (f.compare(0, name.size(), name) != 0) continue;
+    const std::string rest = f.substr(name.size());
+    if (rest.compare(0, 4, "tmp-") != 0 && rest.compare(0, 4, "old-") != 0) continue;
+    const std::size_t dash = rest.find('-', 4);
+    if (dash == std::string::npos || dash == 4 || rest.size() != dash + 17) continue;
+    const std::string pid_text = rest.substr(4, dash - 4);
+    if (pid_text.find_first_not_of("0123456789") != std::string::npos || pid_text.size() > 9) continue;
+    if (rest.find_first_not_of("0123456789abcdef", dash + 1) != std::string::npos) continue;
+    const long pid = std::stol(pid_text);
+    if (pid <= 0 || pid == long(::getpid()) || ::kill(pid_t(pid), 0) == 0 || errno != ESRCH) continue;
+    stale.push_back(it->path());
+  }
+  int removed = 0;
+  for (const std::filesystem::path& p : stale) {
+    std::error_code ignored;
+    if (std::filesystem::remove_all(p, ignored) > 0) ++removed;
+  }
+  return removed;
+}
+
 // Makes a new directory parent/<stem><unique suffix> and returns its path.
 inline std::filesystem::path create_unique_directory(const std::filesystem::path& parent, const std::string& stem) {
   for (int attempt = 0; attempt < 100; ++attempt) {
@@ -182,6 +216,7 @@ inline std::filesystem::path create_unique_directory(const std::filesystem::path
 
 // Replaces `file` atomically: readers see the old or the new content, never a partial file.
 inline void write_file_atomic(const std::filesystem::path& file, std::initializer_list<std::string_view> chunks) {
+  remove_stale_temporaries(file);
   const std::filesystem::path tmp = file.parent_path() / ("." + file.filename().string() + ".tmp-" + unique_suffix());
   try {
     write_file_durable(tmp, chunks);

@@ -1,0 +1,43 @@
+#!/usr/bin/env python3
+"""The table of docs/results.md, "The paper's claim with the paper's settings", from the kept reports.
+
+Usage: bullet_paper_table.py [docs/data]
+Per run: S after the last stage per task (%), A_5, the final average A_6 and the worst task;
+per row with several seeds, their means (the final average with its standard deviation).
+"""
+import json, os, statistics as st, sys
+B = sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.path.dirname(__file__), '..', 'docs', 'data')
+tasks = ['socket', 'toothbrush', 'phone box', 'connector', 'safety hook', 'chip tray']
+def load(d):
+    f = os.path.join(B, d, 'report.json')
+    if not os.path.isfile(f): return None
+    r = json.load(open(f)); m = r['success_matrix']['mean']; n = len(m)
+    if n < 6 or r.get('completed_stages', 6) < 6: return None
+    last = [100 * m[i][n - 1] for i in range(n)]
+    return dict(final=100 * r['final_average'], last=last, worst=min(last), a5=100 * st.mean(m[i][4] for i in range(5)))
+def rows(name, cmd, dirs, per_seed=True):
+    rs = [(d, load(d)) for d in dirs]
+    rs = [(d, r) for d, r in rs if r]
+    if not rs: return
+    seeds = ','.join(d.rsplit('-s', 1)[1] for d, _ in rs)
+    if per_seed:
+        for d, r in rs:
+            print('| %s, seed %s | %s | %.1f | %.1f | %.0f |' % (name, d.rsplit('-s', 1)[1], ' | '.join('%.0f' % x for x in r['last']), r['a5'], r['final'], r['worst']))
+    f = [r['final'] for _, r in rs]
+    per = [st.mean(r['last'][i] for _, r in rs) for i in range(6)]
+    sd = ' ± %.1f' % st.stdev(f) if len(f) > 1 else ''
+    label = '**%s, seeds %s**' % (name, seeds) if len(f) > 1 else '%s, seed %s' % (name, seeds)
+    if len(f) > 1 or not per_seed:
+        print('| %s (`%s`) | %s | %.1f | **%.1f%s** | %.1f |' % (label, cmd, ' | '.join('%.1f' % x for x in per), st.mean(r['a5'] for _, r in rs), st.mean(f), sd, st.mean(r['worst'] for _, r in rs)))
+print('| run | ' + ' | '.join(tasks) + ' | A_5 | final A_6 | worst task |')
+print('|---' * 10 + '|')
+rows('CIDER, paper preset', '--method cider --preset paper', ['bullet-paper/paper-cider-s%d' % s for s in range(1, 6)])
+rows('CIDER, paper preset, no early stop', '--method cider --preset paper --config nostop.json', ['bullet-paper/paper-nostop-s%d' % s for s in range(1, 6)])
+rows('Finetune, paper preset', '--method finetune --preset paper', ['bullet-paper/paper-finetune-s%d' % s for s in range(1, 6)])
+rows('Finetune + Replay, paper preset', '--method replay --preset paper', ['bullet-paper/paper-replay-s%d' % s for s in range(1, 6)])
+rows('CIDER, quick preset (the previous section\'s n = 0.25 row)', '--method cider --preset quick', ['bullet-part2/ratio4-s%d' % s for s in range(1, 6)], False)
+rows('CIDER, quick preset, no early stop', '--method cider --preset quick --config nostop.json', ['bullet-paper/quick-nostop-s%d' % s for s in range(1, 6)])
+rows('CIDER, quick preset, evaluation every 1000 steps', '--method cider --preset quick --config eval1000.json', ['bullet-paper/quick-eval1000-s%d' % s for s in range(1, 6)])
+rows('Finetune, quick preset', '--method finetune --preset quick', ['bullet-bc/finetune-s1', 'bullet-part2/finetune-s2', 'bullet-part2/finetune-s3', 'bullet-part2/finetune-s4', 'bullet-part2/finetune-s5'], False)
+rows('Finetune + Replay, quick preset', '--method replay --preset quick', ['bullet-bc/replay-s1', 'bullet-part2/replay-s2', 'bullet-part2/replay-s3', 'bullet-part2/replay-s4', 'bullet-part2/replay-s5'], False)
+rows('DisCoRL (125k steps), quick preset', '--method discorl --preset quick --data experts-sS', ['bullet-part2/discorl125k-s1', 'bullet-part2/discorl125k-s2', 'bullet-part2/discorl125k-s3', 'bullet-part2/discorl-s4', 'bullet-part2/discorl-s5'], False)

@@ -459,3 +459,75 @@ TEST_CASE("a run that misses the criterion hands over its best evaluated paramet
   CHECK_FALSE(plain.trainer.state().restored_best);
   CHECK(plain.learner.model().store.values(store.require_group(groups::actor)).isZero());
 }
+
+TEST_CASE("a Polyak-averaged policy follows its recursion, is what evaluations see and what a run hands over, and resumes exactly") {
+  TrainerConfig tc = reach_trainer(300);
+  tc.stop_on_success = false;
+  tc.restore_best = false;
+  tc.policy_average = 0.05;
+  ReachRun run(2, tc);
+  auto& store = run.learner.model().store;
+  const int encoder = store.require_group(groups::encoder), actor = store.require_group(groups::actor);
+  const int critic = store.require_group(groups::critic);
+  VectorX<float> expected_encoder = store.values(encoder), expected_actor = store.values(actor), last_actor, last_critic;
+  run.trainer.set_after_learner_step([&] {  // runs before the trainer's own average update
+    expected_encoder += 0.05f * (store.values(encoder) - expected_encoder);
+    expected_actor += 0.05f * (store.values(actor) - expected_actor);
+    last_actor = store.values(actor);
+    last_critic = store.values(critic);
+  });
+  run.trainer.run();
+  REQUIRE(run.trainer.state().learner_steps > 100);
+  CHECK((store.values(encoder) - expected_encoder).cwiseAbs().maxCoeff() < 1e-6f);
+  CHECK((store.values(actor) - expected_actor).cwiseAbs().maxCoeff() < 1e-6f);
+  CHECK((last_actor - expected_actor).cwiseAbs().maxCoeff() > 1e-4f);  // the average is not the trained policy
+  CHECK(store.values(critic) == last_critic);                            // the critic is not averaged
+
+  // Evaluations see the average: with the trained actor spoiled, an evaluation still scores what
+  // the handed-over (average) parameters score, and the trained actor stays as it was.
+  const VectorX<float> handed_over = store.values(actor);
+  const double deployed_success = run.trainer.evaluate_now();
+  store.values(actor).setZero();
+  CHECK(run.trainer.evaluate_now() == deployed_success);
+  CHECK(store.values(actor).isZero());
+  CHECK(deployed_success > 0.5);
+
+  // Rate 1: the average is the trained policy, and the run is the plain one.
+  TrainerConfig one = reach_trainer(300);
+  one.stop_on_success = false;
+  one.restore_best = false;
+  TrainerConfig plain_config = one;
+  one.policy_average = 1;
+  ReachRun with_rate_one(2, one), plain(2, plain_config);
+  with_rate_one.trainer.run();
+  plain.trainer.run();
+  for (int g = 0; g < store.num_groups(); ++g)
+    CHECK(with_rate_one.learner.model().store.values(g) == plain.learner.model().store.values(g));
+  CHECK(with_rate_one.trainer.state().curve.back().success == plain.trainer.state().curve.back().success);
+
+  // Interrupted and resumed: the same parameters as the run straight through.
+  const test::TempDir tmp("cider_average");
+  TrainerConfig first_part = tc;
+  first_part.max_env_steps = 140;
+  first_part.checkpoint_dir = (tmp.path / "ckpt").string();
+  {
+    ReachRun interrupted(2, first_part);
+    interrupted.trainer.run();
+  }
+  ReachRun resumed(2, tc);
+  resumed.trainer.resume(first_part.checkpoint_dir);
+  resumed.trainer.run();
+  CHECK(resumed.learner.model().store.values(actor) == handed_over);
+  CHECK(resumed.learner.model().store.values(encoder) == run.learner.model().store.values(encoder));
+
+  // A checkpoint written without averaging cannot continue with it.
+  TrainerConfig unaveraged = first_part;
+  unaveraged.policy_average = 0;
+  unaveraged.checkpoint_dir = (tmp.path / "plain").string();
+  {
+    ReachRun written(2, unaveraged);
+    written.trainer.run();
+  }
+  ReachRun refused(2, tc);
+  CHECK_THROWS_WITH_AS(refused.trainer.resume(unaveraged.checkpoint_dir), doctest::Contains("holds no averaged policy"), std::runtime_error);
+}

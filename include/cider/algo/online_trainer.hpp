@@ -41,6 +41,12 @@ struct TrainerConfig {
   // by accident. The periodic evaluations use other episodes than a success matrix's
   // evaluation sets, so this is model selection on held-out episodes.
   bool restore_best = true;
+  // > 0: the evaluated and deployed policy is a Polyak average of the trained one (encoder and
+  // actor groups), average <- (1 - rate) average + rate online after every learner step (and the
+  // updates a caller adds after it); run() ends by copying the average into the trained groups, so
+  // what a run hands over (to the next stage, as a teacher, to a robot) is the average. 0: the
+  // trained policy itself (the paper's).
+  double policy_average = 0;
   Eigen::Index online_capacity = 200000;
   Eigen::Index demo_capacity = 100000;
   long long log_interval = 1000;    // env steps between progress lines (0: silent)
@@ -61,6 +67,7 @@ struct TrainerConfig {
     v.value("stop_on_success", c.stop_on_success);
     v.value("bootstrap_into_takeover", c.bootstrap_into_takeover);
     v.value("restore_best", c.restore_best);
+    v.number("policy_average", c.policy_average, Range::closed(0, 1));
     v.number("online_capacity", c.online_capacity, Range::closed(1, detail::kMaxCapacity));
     v.number("demo_capacity", c.demo_capacity, Range::closed(1, detail::kMaxCapacity));
     v.number("log_interval", c.log_interval, Range::closed(0, detail::kMaxSteps));
@@ -181,6 +188,7 @@ class OnlineTrainer {
     const double wall_before = state_.wall_seconds;
     auto elapsed = [&] { return wall_before + std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
     if (state_.env_steps < config_.max_env_steps) state_.restored_best = false;  // more training: hand over again at the end
+    if (config_.policy_average > 0 && average_.empty()) start_average();
     if (!state_.demonstrations_done) collect_demonstrations();
     if (config_.eval_interval > 0 && state_.curve.empty()) evaluate_now();  // the starting point of the curve (forward transfer)
     while (state_.env_steps < config_.max_env_steps && !(state_.solved && config_.stop_on_success)) {
@@ -199,12 +207,14 @@ class OnlineTrainer {
         state_.curve.back().success < state_.best_success)
       restore_best();
     state_.wall_seconds = elapsed();
-    if (!config_.checkpoint_dir.empty()) save(config_.checkpoint_dir);
+    if (!config_.checkpoint_dir.empty()) save(config_.checkpoint_dir);  // the trained policy, so that a resume continues it
+    if (config_.policy_average > 0 && !state_.restored_best) deploy_average();  // (best_ holds an average already)
     return state_;
   }
 
   // Deterministic success rate now (counts toward evaluation episodes spent).
   double evaluate_now() {
+    const AverageInUse in_use(*this);
     const EvalResult r = evaluate(env_, [&](const Observation& o) { return Vector(runner_.act(o, true).template cast<float>()); },
                                   config_.eval_episodes, derive_seed(seed_, seed_streams::evaluation, std::uint64_t(state_.curve.size())));
     state_.eval_episodes += r.episodes;
@@ -232,6 +242,8 @@ class OnlineTrainer {
     demo_.save(w, "replay/demo");
     const ParamStore<T>& store = learner_.model().store;
     for (std::size_t g = 0; g < best_.size(); ++g) w.add(best_tensor(store, int(g)), Shape{std::size_t(best_[g].size())}, best_[g].data());
+    for (std::size_t i = 0; i < average_.size(); ++i)
+      w.add(average_tensor(store, averaged_groups_[i]), Shape{std::size_t(average_[i].size())}, average_[i].data());
     json& m = w.meta();
     m["trainer"] = to_json(state_);
     w.commit();
@@ -254,9 +266,23 @@ class OnlineTrainer {
         best.push_back(std::move(v));
       }
     }
-    restore.on_commit([this, s, best] {
+    std::vector<VectorX<T>> average;
+    if (config_.policy_average > 0 && r.has(average_tensor(learner_.model().store, averaged_group_indices().front()))) {
+      const ParamStore<T>& store = learner_.model().store;
+      for (int g : averaged_group_indices()) {
+        VectorX<T> v(store.values(g).size());
+        r.copy_to(average_tensor(store, g), Shape{std::size_t(v.size())}, v.data(), "OnlineTrainer");
+        average.push_back(std::move(v));
+      }
+    } else if (config_.policy_average > 0 && s.learner_steps > 0) {
+      throw std::runtime_error("OnlineTrainer: checkpoint " + dir + " holds no averaged policy (trainer/average/*) but policy_average is " +
+                               std::to_string(config_.policy_average) + " and it has made learner steps: it was written without averaging");
+    }
+    restore.on_commit([this, s, best, average] {
       state_ = s;
       best_ = best;
+      average_ = average;
+      averaged_groups_ = average.empty() ? std::vector<int>{} : averaged_group_indices();
     });
     restore.commit();
   }
@@ -292,6 +318,39 @@ class OnlineTrainer {
   }
 
   static std::string best_tensor(const ParamStore<T>& store, int g) { return "trainer/best/" + store.group_at(g).name; }
+  static std::string average_tensor(const ParamStore<T>& store, int g) { return "trainer/average/" + store.group_at(g).name; }
+
+  // The deployable policy's groups.
+  std::vector<int> averaged_group_indices() const {
+    const ParamStore<T>& store = learner_.model().store;
+    return {store.require_group(groups::encoder), store.require_group(groups::actor)};
+  }
+  void start_average() {
+    averaged_groups_ = averaged_group_indices();
+    average_.clear();
+    for (int g : averaged_groups_) average_.push_back(learner_.model().store.values(g));
+  }
+  void update_average() {
+    const T rate = T(config_.policy_average);
+    const ParamStore<T>& store = learner_.model().store;
+    for (std::size_t i = 0; i < average_.size(); ++i) average_[i] += rate * (store.values(averaged_groups_[i]) - average_[i]);
+  }
+  void deploy_average() {
+    ParamStore<T>& store = learner_.model().store;
+    for (std::size_t i = 0; i < average_.size(); ++i) store.values(averaged_groups_[i]) = average_[i];
+  }
+  // While alive, the averaged policy's values are in the store (swapped, so no copy is made).
+  struct AverageInUse {
+    explicit AverageInUse(OnlineTrainer& t) : trainer(t) { swap(); }
+    ~AverageInUse() { swap(); }
+    AverageInUse(const AverageInUse&) = delete;
+    AverageInUse& operator=(const AverageInUse&) = delete;
+    void swap() {
+      ParamStore<T>& store = trainer.learner_.model().store;
+      for (std::size_t i = 0; i < trainer.average_.size(); ++i) store.values(trainer.averaged_groups_[i]).swap(trainer.average_[i]);
+    }
+    OnlineTrainer& trainer;
+  };
 
   void restore_best() {
     ParamStore<T>& store = learner_.model().store;
@@ -330,6 +389,7 @@ class OnlineTrainer {
           state_.last_stats = learner_.step(online_, demo_);
           ++state_.learner_steps;
           if (after_step_) after_step_();
+          if (!average_.empty()) update_average();
         }
       if (config_.log_interval > 0 && state_.env_steps % config_.log_interval == 0) {
         state_.wall_seconds = elapsed();
@@ -375,6 +435,8 @@ class OnlineTrainer {
   PolicyRunner<T> runner_;
   TrainerState state_;
   std::vector<VectorX<T>> best_;  // parameters of every group at state_.best_at
+  std::vector<int> averaged_groups_;      // with policy_average > 0: the encoder and actor groups ...
+  std::vector<VectorX<T>> average_;       // ... and their Polyak averages
   AfterLearnerStep after_step_;
   ExtraMetrics extra_metrics_;
 };

@@ -17,9 +17,17 @@ endif()
 
 # End to end on loopback: a learner and two actor processes on one PointReach task, a short budget.
 if(CIDER_BUILD_TESTS)
+  # the run resumes from <out>/learner: each test starts from an empty directory
+  add_test(NAME cider_fleet_run_clean COMMAND ${CMAKE_COMMAND} -E rm -rf ${CMAKE_CURRENT_BINARY_DIR}/test-run)
+  set_tests_properties(cider_fleet_run_clean PROPERTIES FIXTURES_SETUP fleet_run_dir LABELS fleet)
   add_test(NAME cider_fleet_run
            COMMAND cider_fleet_driver run --suite point_reach --task 0 --actors 2 --preset quick --steps 600 --eval-episodes 5
                    --demonstrations 3 --endpoint tcp://127.0.0.1:* --out ${CMAKE_CURRENT_BINARY_DIR}/test-run)
-  set_tests_properties(cider_fleet_run PROPERTIES TIMEOUT 120 LABELS fleet
+  set_tests_properties(cider_fleet_run PROPERTIES TIMEOUT 120 LABELS fleet FIXTURES_REQUIRED fleet_run_dir
                        PASS_REGULAR_EXPRESSION "\"actor_exit_codes\": \\[[ \n]*0,[ \n]*0[ \n]*\\]")
+  # The learner killed mid-run and run again: it resumes from its last save (tests/fleet).
+  add_test(NAME cider_fleet_learner_kill
+           COMMAND bash ${PROJECT_SOURCE_DIR}/tests/fleet/fleet_learner_kill.sh $<TARGET_FILE:cider_fleet_driver>
+                   ${CMAKE_CURRENT_BINARY_DIR}/test-learner-kill)
+  set_tests_properties(cider_fleet_learner_kill PROPERTIES TIMEOUT 180 LABELS fleet)
 endif()

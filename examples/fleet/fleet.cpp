@@ -13,6 +13,9 @@
 // the operator's demonstrations first, as the single-process trainer does. The run ends when the
 // learner has stored --steps online transitions; the learner then tells the actors to stop and
 // writes <out>/fleet_report.json (wall time, env and learner steps, curve, transport counters).
+// With --out the learner saves itself into <out>/learner every --save-every env steps and
+// acknowledges episodes only once saved; re-running the learner with the same --out resumes there
+// (the evaluation curve of the report restarts), and the actors resend what was not acknowledged.
 #include "cider/eval/evaluate.hpp"
 #include "cider/fleet/fleet.hpp"
 #include "suites.hpp"
@@ -20,6 +23,7 @@
 #include <CLI/CLI.hpp>
 
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -52,6 +56,7 @@ struct Options {
   std::string out;
   std::uint32_t id = 0;
   long long lag = -1;   // actor: ActorConfig::max_backlog (-1: off; `run` passes publish_every)
+  long long save_every = 1000;  // learner: env steps between saves into <out>/learner (with --out)
   fleet::CurveConfig curve;
 };
 
@@ -165,9 +170,12 @@ std::vector<pid_t> spawn_actors(const Options& o, const std::string& endpoint, c
                                      "--preset", o.preset, "--seed", std::to_string(o.seed), "--chunk", std::to_string(o.chunk),
                                      "--demonstrations", std::to_string(o.demonstrations), "--lag",
                                      std::to_string(o.lag < 0 && o.ratio > 0 ? o.publish_every : o.lag)};
+    const pid_t parent = ::getpid();
     const pid_t pid = ::fork();
     if (pid < 0) throw std::runtime_error("fork failed");
     if (pid == 0) {
+      ::prctl(PR_SET_PDEATHSIG, SIGTERM);  // the actors of `run` end with their learner (a killed one too)
+      if (::getppid() != parent) ::_exit(0);  // the learner died before prctl
       std::vector<char*> cargs;
       for (std::string& a : args) cargs.push_back(a.data());
       cargs.push_back(nullptr);
@@ -192,11 +200,21 @@ int run_learner(const Options& o, char** argv, bool spawn) {
   lc.publish_every = o.publish_every;
   lc.max_learner_steps_per_env_step = o.ratio;
   lc.curve = o.curve;
+  const std::string save_dir = o.out.empty() ? std::string() : (std::filesystem::path(o.out) / "learner").string();
+  lc.acknowledge_saved_only = !save_dir.empty();  // a killed learner loses no acknowledged episode
   fleet::FleetLearner<float> fleet(lc, learner);
+  const bool resumed = !save_dir.empty() && std::filesystem::exists(std::filesystem::path(save_dir) / "manifest.json");
+  if (resumed) {
+    fleet.resume(save_dir);
+    std::cerr << "[" << task.name << "] resumed " << save_dir << " at " << fleet.stats().env_steps << " env steps, "
+              << fleet.stats().learner_steps << " learner steps\n";
+  }
   std::cerr << "[" << task.name << "] learner on " << fleet.endpoint() << ", " << o.actors << " actor(s), " << steps
             << " env steps, at most " << o.ratio << " learner step(s) per env step\n";
   const auto start = Clock::now();
-  const std::vector<pid_t> pids = spawn ? spawn_actors(o, fleet.endpoint(), argv) : std::vector<pid_t>{};
+  Options actor_options = o;
+  if (resumed) actor_options.demonstrations = 0;  // the saved demo buffer holds them
+  const std::vector<pid_t> pids = spawn ? spawn_actors(actor_options, fleet.endpoint(), argv) : std::vector<pid_t>{};
   PolicyRunner<float> runner(learner.model().encoder, learner.model().policy, learner.model().store);
   json curve = json::array();
   const auto evaluate_now = [&] {
@@ -207,10 +225,16 @@ int run_learner(const Options& o, char** argv, bool spawn) {
   };
   const auto seconds = [&] { return std::chrono::duration<double>(Clock::now() - start).count(); };
   double eval_seconds = 0;
-  long long next_eval = eval_interval;
+  long long next_eval = eval_interval, next_save = o.save_every;
+  while (next_eval <= fleet.stats().env_steps) next_eval += eval_interval;
+  while (next_save <= fleet.stats().env_steps) next_save += o.save_every;
   while (fleet.stats().env_steps < steps) {
     fleet.poll(0);
     if (!fleet.step()) fleet.poll(2);
+    if (!save_dir.empty() && fleet.stats().env_steps >= next_save) {
+      fleet.save(save_dir);
+      while (next_save <= fleet.stats().env_steps) next_save += o.save_every;
+    }
     if (fleet.stats().env_steps >= next_eval) {
       const auto t0 = Clock::now();
       const double success = evaluate_now();
@@ -224,6 +248,7 @@ int run_learner(const Options& o, char** argv, bool spawn) {
     }
   }
   const double train_seconds = seconds();
+  if (!save_dir.empty()) fleet.save(save_dir);
   fleet.publish();
   fleet.broadcast_stop();
   // let the stop reach every actor, then collect them (killed after 10 s)
@@ -305,8 +330,10 @@ int main(int argc, char** argv) {
     a->add_option("--publish-every", o.publish_every, "learner steps between parameter broadcasts")->capture_default_str();
     a->add_option("--eval-interval", o.eval_interval, "env steps between evaluations (default: a tenth of the budget)");
     a->add_option("--eval-episodes", o.eval_episodes, "episodes per evaluation")->capture_default_str();
-    a->add_option("--out", o.out, "directory for fleet_report.json");
+    a->add_option("--out", o.out, "directory for fleet_report.json and the learner's saves (<out>/learner: a re-run resumes)");
     a->add_option("--authorized-keys", o.curve.authorized_keys_file, "CurveZMQ: file of the actors' public keys");
+    a->add_option("--save-every", o.save_every, "env steps between saves into <out>/learner (episodes are acknowledged once saved)")
+        ->check(CLI::Range(1LL, 1000000000LL))->capture_default_str();
   }
   run->add_option("--actors", o.actors, "actor processes")->check(CLI::Range(1, 64))->capture_default_str();
   actor->add_option("--id", o.id, "actor id (0 records the demonstrations)")->capture_default_str();

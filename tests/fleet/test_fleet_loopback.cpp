@@ -322,6 +322,64 @@ TEST_CASE("the learner restarted: the actor keeps acting with its last parameter
   CHECK(pump(&restarted, {actor.get()}, [&] { return actor->pending_episodes() == 0; }));
 }
 
+TEST_CASE("the learner killed between saves and resumed: no acknowledged episode is lost, none is stored twice") {
+  Setup s;
+  const test::TempDir tmp("cider_fleet_resume");
+  const std::string saved = (tmp.path / "learner").string();
+  LearnerConfig lc = s.learner_config();
+  lc.acknowledge_saved_only = true;
+  auto fleet = std::make_unique<FleetLearner<float>>(lc, s.learner);
+  lc.endpoint = "tcp://127.0.0.1:" + port_of(fleet->endpoint());
+  auto actor = s.actor(lc.endpoint, 1);
+  Eigen::Index steps = 0;
+  for (int e = 0; e < 2; ++e) steps += run_episode(*actor, s.env, 10 + std::uint64_t(e));
+  REQUIRE(pump(fleet.get(), {actor.get()}, [&] { return fleet->stats().episodes == 2; }));
+  for (int i = 0; i < 3; ++i) REQUIRE(fleet->step());
+  CHECK(actor->pending_episodes() == 2);  // stored, not saved: not acknowledged yet
+  fleet->save(saved);
+  REQUIRE(pump(fleet.get(), {actor.get()}, [&] { return actor->pending_episodes() == 0; }));
+  const ParamStore<float> at_save = s.learner.model().store;
+  const Matrix<float> states_at_save = fleet->online().states().leftCols(steps);
+
+  const Eigen::Index before_kill = steps;
+  for (int e = 2; e < 4; ++e) steps += run_episode(*actor, s.env, 10 + std::uint64_t(e));
+  REQUIRE(pump(fleet.get(), {actor.get()}, [&] { return fleet->stats().episodes == 4; }));
+  CHECK(actor->pending_episodes() == 2);
+  fleet.reset();  // killed: episodes 3 and 4 were stored but never saved
+
+  Rlpd<float> fresh(s.env.observation_spec(), s.env.action_dim(), s.rlpd, 99);
+  FleetLearner<float> resumed(lc, fresh);
+  resumed.resume(saved);
+  CHECK(resumed.stats().episodes == 2);
+  CHECK(resumed.stats().learner_steps == 3);
+  CHECK(resumed.online().size() == before_kill);
+  for (int g = 0; g < at_save.num_groups(); ++g) CHECK(fresh.model().store.values(g) == at_save.values(g));
+  // the actor notices the new learner and resends what was not acknowledged
+  REQUIRE(pump(&resumed, {actor.get()}, [&] { return resumed.stats().episodes == 4; }, 8));
+  CHECK(resumed.online().size() == steps);
+  CHECK(resumed.online().states().leftCols(before_kill) == states_at_save);
+  CHECK(actor->pending_episodes() == 2);
+  resumed.save(saved);
+  CHECK(pump(&resumed, {actor.get()}, [&] { return actor->pending_episodes() == 0; }));
+  // more resends of what is stored are recognised and not stored again
+  CHECK(resumed.stats().dropped_episodes == 0);
+  CHECK(resumed.online().size() == steps);
+
+  // not a fleet checkpoint: refused, naming what is missing, and nothing changes
+  const std::string other = (tmp.path / "other").string();
+  {
+    CheckpointWriter w(other);
+    s.learner.save(w);
+    w.commit();
+  }
+  Rlpd<float> third(s.env.observation_spec(), s.env.action_dim(), s.rlpd, 5);
+  LearnerConfig lc3 = s.learner_config();
+  FleetLearner<float> refusing(lc3, third);
+  CHECK_THROWS_WITH(refusing.resume(other), doctest::Contains("replay/online"));
+  CHECK(refusing.stats().learner_steps == 0);
+  CHECK(refusing.online().size() == 0);
+}
+
 TEST_CASE("a slow actor does not stall the learner, and catches up when it polls again") {
   Setup s(256);  // ~0.5 MB of parameters per update: a stalled reader's queues fill quickly
   LearnerConfig lc = s.learner_config();

@@ -13,11 +13,18 @@
 // message is counted with its reason in stats().last_error and answered, where it has a sender,
 // with a `rejected` ack naming the reason. An actor silent for actor_timeout_ms is forgotten and
 // its partial episode dropped.
+//
+// save(dir) writes the learner, both buffers, the counters and each actor's last stored episode;
+// a new learner process continues with resume(dir) before actors connect. With
+// acknowledge_saved_only an episode is acknowledged only once a save holds it: a learner killed
+// between saves loses nothing an actor was told is safe (the actors keep and resend the rest).
 
 #include "cider/algo/rlpd.hpp"
 #include "cider/fleet/episode_staging.hpp"
 #include "cider/fleet/param_blob.hpp"
 #include "cider/fleet/transport.hpp"
+
+#include "cider/data/checkpoint.hpp"
 
 #include <functional>
 #include <map>
@@ -38,6 +45,9 @@ struct LearnerConfig {
   int send_hwm = 4;                      // queued messages per actor before updates to it are dropped
   long long max_episode_transitions = 100000;  // a longer episode is dropped (bounds the staging memory per actor)
   int max_messages_per_poll = 64;        // poll() returns after this many, so a flood of actors cannot starve learner steps
+  // true: acknowledge an episode once save() holds it (actors keep up to max_pending_episodes
+  // unacknowledged, so save at least that often); false: once it is stored.
+  bool acknowledge_saved_only = false;
   CurveConfig curve;
   std::vector<std::string> groups = default_policy_groups();
 };
@@ -193,6 +203,74 @@ class FleetLearner {
       if (rec.live) send_ack(rec.routing, actor, AckStatus::stop, "");
   }
 
+  // Writes the learner (parameters, optimisers, generator), both buffers, the counters and each
+  // actor's last stored episode to dir (transactional). Episodes still being received are not
+  // saved: their actors have not been told they are stored.
+  void save(const std::string& dir) {
+    CheckpointWriter w(dir);
+    learner_.save(w);
+    online_.save(w, "replay/online");
+    demo_.save(w, "replay/demo");
+    json actors = json::array();
+    for (const auto& [id, rec] : actors_)
+      actors.push_back({{"actor", id}, {"session", rec.session}, {"committed_episode", rec.last_committed}});
+    w.meta()["fleet"] = json{{"actors", actors},
+                             {"episodes", stats_.episodes},
+                             {"env_steps", stats_.env_steps},
+                             {"demo_transitions", stats_.demo_transitions},
+                             {"interventions", stats_.interventions},
+                             {"learner_steps", stats_.learner_steps},
+                             {"version", stats_.version}};
+    w.commit();
+    for (auto& [id, rec] : actors_) {
+      rec.saved_committed = rec.last_committed;
+      if (rec.live && config_.acknowledge_saved_only) send_ack(rec.routing, id, AckStatus::ok, "", rec.saved_committed);
+    }
+  }
+
+  // Continues from a save() of a learner with the same network and buffer capacities; call it
+  // before any actor connects. All-or-nothing: on error nothing changes.
+  void resume(const std::string& dir) {
+    const CheckpointReader r(dir);
+    CheckpointRestore restore(r);
+    learner_.stage_restore(r, restore);
+    online_.stage_restore(r, restore, "replay/online");
+    demo_.stage_restore(r, restore, "replay/demo");
+    const std::string where = "fleet checkpoint " + dir + ": meta.fleet";
+    const json& m = json_member(r.meta(), "fleet", "fleet checkpoint " + dir + ": meta");
+    LearnerStats counts;
+    counts.episodes = json_get<long long>(m, "episodes", where);
+    counts.env_steps = json_get<long long>(m, "env_steps", where);
+    counts.demo_transitions = json_get<long long>(m, "demo_transitions", where);
+    counts.interventions = json_get<long long>(m, "interventions", where);
+    counts.learner_steps = json_get<long long>(m, "learner_steps", where);
+    counts.version = json_get<std::uint64_t>(m, "version", where);
+    if (counts.episodes < 0 || counts.env_steps < 0 || counts.demo_transitions < 0 || counts.interventions < 0 || counts.learner_steps < 0)
+      throw CheckpointError(where + ": a negative counter");
+    std::map<std::uint32_t, ActorRecord> actors;
+    for (const json& a : json_member(m, "actors", where)) {
+      const std::uint32_t id = json_get<std::uint32_t>(a, "actor", where + ".actors");
+      ActorRecord rec;
+      rec.session = json_get<std::uint64_t>(a, "session", where + ".actors");
+      rec.last_committed = json_get<std::int64_t>(a, "committed_episode", where + ".actors");
+      if (rec.last_committed < -1) throw CheckpointError(where + ".actors: committed_episode below -1 for actor " + std::to_string(id));
+      rec.saved_committed = rec.last_committed;
+      if (!actors.emplace(id, std::move(rec)).second) throw CheckpointError(where + ".actors: actor " + std::to_string(id) + " listed twice");
+    }
+    restore.on_commit([this, counts, actors] {
+      actors_ = actors;
+      stats_.episodes = counts.episodes;
+      stats_.env_steps = counts.env_steps;
+      stats_.received_steps = counts.env_steps;  // staged transitions were not saved; their actors resend them
+      stats_.demo_transitions = counts.demo_transitions;
+      stats_.interventions = counts.interventions;
+      stats_.learner_steps = counts.learner_steps;
+      stats_.version = counts.version;
+      published_steps_ = -1;
+    });
+    restore.commit();
+  }
+
   void set_after_learner_step(AfterLearnerStep f) { after_step_ = std::move(f); }
   const std::string& endpoint() const { return endpoint_; }  // the bound address (the port chosen for "*")
   std::uint64_t session() const { return session_; }
@@ -229,6 +307,7 @@ class FleetLearner {
     std::chrono::steady_clock::time_point last_seen;
     EpisodeStaging staging;
     std::int64_t last_committed = -1;  // of this session
+    std::int64_t saved_committed = -1;  // the last one a save() holds
     std::uint64_t reported_version = 0;
     long long sends_dropped = 0;
   };
@@ -294,6 +373,7 @@ class FleetLearner {
       sync_drop_counts();
       rec.session = h.actor_session;
       rec.last_committed = -1;
+      rec.saved_committed = -1;
       ++stats_.actors_joined;
     }
     const bool fresh = new_session || !rec.live || rec.routing != routing;
@@ -301,7 +381,7 @@ class FleetLearner {
     rec.live = true;
     rec.last_seen = std::chrono::steady_clock::now();
     rec.reported_version = h.have_version;
-    send_ack(routing, h.actor_id, AckStatus::ok, "", rec.last_committed);
+    send_ack(routing, h.actor_id, AckStatus::ok, "", acknowledged(rec));
     if (fresh || h.have_version < stats_.version) {
       if (bytes_version_ != stats_.version || params_bytes_.empty()) encode_current();
       send_params(rec);
@@ -336,7 +416,7 @@ class FleetLearner {
         break;
       case EpisodeStaging::Outcome::duplicate:
         ++stats_.duplicate_chunks;
-        send_ack(routing, actor, AckStatus::ok, "", rec.last_committed);
+        send_ack(routing, actor, AckStatus::ok, "", acknowledged(rec));
         break;
       case EpisodeStaging::Outcome::gap:
         ++stats_.chunk_gaps;
@@ -353,12 +433,14 @@ class FleetLearner {
         stats_.env_steps += c.online;
         stats_.demo_transitions += c.demo;
         stats_.interventions += c.interventions;
-        send_ack(routing, actor, AckStatus::ok, "", rec.last_committed);
+        send_ack(routing, actor, AckStatus::ok, "", acknowledged(rec));
         break;
       }
     }
     sync_drop_counts();
   }
+
+  std::int64_t acknowledged(const ActorRecord& rec) const { return config_.acknowledge_saved_only ? rec.saved_committed : rec.last_committed; }
 
   void expire_silent_actors() {
     const auto now = std::chrono::steady_clock::now();

@@ -6,7 +6,7 @@
 // or above a threshold). Checkpoints at episode ends hold everything needed to continue exactly:
 // learner, optimisers, buffers, generators and counters.
 
-#include "cider/algo/rlpd.hpp"
+#include "cider/algo/learner_checkpoint.hpp"
 #include "cider/detail/config_reader.hpp"
 #include "cider/detail/seed.hpp"
 #include "cider/eval/evaluate.hpp"
@@ -237,9 +237,7 @@ class OnlineTrainer {
 
   void save(const std::string& dir) const {
     CheckpointWriter w(dir);
-    learner_.save(w);
-    online_.save(w, "replay/online");
-    demo_.save(w, "replay/demo");
+    save_learner_and_buffers(w, learner_, online_, demo_);
     const ParamStore<T>& store = learner_.model().store;
     for (std::size_t g = 0; g < best_.size(); ++g) w.add(best_tensor(store, int(g)), Shape{std::size_t(best_[g].size())}, best_[g].data());
     for (std::size_t i = 0; i < average_.size(); ++i)
@@ -253,9 +251,7 @@ class OnlineTrainer {
   void resume(const std::string& dir) {
     const CheckpointReader r(dir);
     CheckpointRestore restore(r);
-    learner_.stage_restore(r, restore);
-    online_.stage_restore(r, restore, "replay/online");
-    demo_.stage_restore(r, restore, "replay/demo");
+    stage_restore_learner_and_buffers(r, restore, learner_, online_, demo_);
     TrainerState s = trainer_state_from_json(json_member(r.meta(), "trainer", "checkpoint meta"), "checkpoint meta.trainer");
     std::vector<VectorX<T>> best;
     if (s.best_at >= 0 && config_.restore_best) {

@@ -19,12 +19,10 @@
 // acknowledge_saved_only an episode is acknowledged only once a save holds it: a learner killed
 // between saves loses nothing an actor was told is safe (the actors keep and resend the rest).
 
-#include "cider/algo/rlpd.hpp"
+#include "cider/algo/learner_checkpoint.hpp"
 #include "cider/fleet/episode_staging.hpp"
 #include "cider/fleet/param_blob.hpp"
 #include "cider/fleet/transport.hpp"
-
-#include "cider/data/checkpoint.hpp"
 
 #include <functional>
 #include <map>
@@ -208,9 +206,7 @@ class FleetLearner {
   // saved: their actors have not been told they are stored.
   void save(const std::string& dir) {
     CheckpointWriter w(dir);
-    learner_.save(w);
-    online_.save(w, "replay/online");
-    demo_.save(w, "replay/demo");
+    save_learner_and_buffers(w, learner_, online_, demo_);
     json actors = json::array();
     for (const auto& [id, rec] : actors_)
       actors.push_back({{"actor", id}, {"session", rec.session}, {"committed_episode", rec.last_committed}});
@@ -233,9 +229,7 @@ class FleetLearner {
   void resume(const std::string& dir) {
     const CheckpointReader r(dir);
     CheckpointRestore restore(r);
-    learner_.stage_restore(r, restore);
-    online_.stage_restore(r, restore, "replay/online");
-    demo_.stage_restore(r, restore, "replay/demo");
+    stage_restore_learner_and_buffers(r, restore, learner_, online_, demo_);
     const std::string where = "fleet checkpoint " + dir + ": meta.fleet";
     const json& m = json_member(r.meta(), "fleet", "fleet checkpoint " + dir + ": meta");
     LearnerStats counts;

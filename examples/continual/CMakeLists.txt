@@ -5,6 +5,17 @@ if(TARGET cider_bullet_tasks)
   target_link_libraries(cider_continual PRIVATE cider_bullet_tasks)
   target_compile_definitions(cider_continual PRIVATE CIDER_HAVE_BULLET)
 endif()
+if(TARGET cider::fleet)  # --actors N: episodes from actor processes over ZeroMQ
+  target_link_libraries(cider_continual PRIVATE cider::fleet)
+  target_include_directories(cider_continual PRIVATE ${PROJECT_SOURCE_DIR}/examples/fleet)
+  target_compile_definitions(cider_continual PRIVATE CIDER_HAVE_FLEET)
+  if(CIDER_BUILD_TESTS)  # two PointReach stages from two actor processes, one killed mid-stage (tests/fleet)
+    add_test(NAME cider_continual_fleet
+             COMMAND bash ${PROJECT_SOURCE_DIR}/tests/fleet/continual_fleet.sh $<TARGET_FILE:cider_continual>
+                     ${CMAKE_CURRENT_BINARY_DIR}/test-continual-fleet)
+    set_tests_properties(cider_continual_fleet PROPERTIES TIMEOUT 120 LABELS fleet)
+  endif()
+endif()
 
 # The driver end to end with every baseline on two PointReach tasks (a few seconds).
 if(CIDER_BUILD_TESTS AND NOT CMAKE_VERSION VERSION_LESS 3.19)

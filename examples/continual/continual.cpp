@@ -12,13 +12,19 @@
 // shrinks networks and budgets for short runs, --config FILE overrides any field (JSON, see
 // --print-config). Progress goes to stderr; after every stage of an online method the learner,
 // archives and progress are saved under --out, and re-running the same command resumes after the
-// last completed stage (offline runs start over).
+// last completed stage (offline runs start over). With --actors N (online methods) every stage's
+// episodes come from N actor processes (this binary again) over ZeroMQ on loopback, while this
+// process stores them, learns, distils and evaluates (cider::fleet, docs/fleet.md).
 #include "cider/baselines/ewc.hpp"
 #include "cider/baselines/offline_report.hpp"
 #include "cider/tools/report_figures.hpp"
 #include "cider/algo/continual_config_json.hpp"
 #include "offline_runs.hpp"
 #include "suites.hpp"
+
+#ifdef CIDER_HAVE_FLEET
+#include "actor_process.hpp"
+#endif
 
 #include <CLI/CLI.hpp>
 
@@ -92,9 +98,95 @@ std::vector<std::string> task_names(const Suite& suite) {
   return names;
 }
 
+// How an online run's episodes are made: in this process (actors = 0), or by `actors` actor
+// processes started per stage with this run's own arguments plus the --actor-* ones.
+struct ActingOptions {
+  int actors = 0;
+  long long lead = 100;  // pacing: actors act at most this many learner steps ahead of the learner
+  std::vector<std::string> run_args;  // the arguments after `run`
+  // actor mode (set by the learner for the processes it starts)
+  std::string actor_endpoint;
+  std::uint32_t actor_id = 0;
+  int actor_stage = 0;
+  std::uint64_t actor_seed = 0;
+};
+constexpr long long kPublishEvery = 10;  // learner steps between parameter broadcasts
+constexpr int kChunk = 50;               // transitions per message
+
+#ifdef CIDER_HAVE_FLEET
+// One stage's actor processes, restarted when one dies mid-stage.
+struct StageActors {
+  std::vector<pid_t> pids;
+  std::vector<std::vector<std::string>> args;
+  int restarts = 0;
+};
+
+void serve_stages_from_actors(InteractiveDistillation<float>& runner, const ActingOptions& acting, ProgressSink& progress) {
+  runner.set_episode_sources([&acting, &progress](std::size_t stage, OnlineTrainer<float>& trainer) {
+    fleet::LearnerConfig lc;
+    lc.endpoint = "tcp://127.0.0.1:*";
+    lc.publish_every = kPublishEvery;
+    lc.actor_timeout_ms = 60000;  // a child's death is seen by waitpid; evaluations pause the polling
+    auto actors = std::make_shared<StageActors>();
+    fleet::FleetActorHooks<float> hooks;
+    hooks.start = [actors, &acting, stage, seed = trainer.seed()](const std::string& endpoint) {
+      for (int i = 0; i < acting.actors; ++i) {
+        std::vector<std::string> a = acting.run_args;
+        a.insert(a.begin(), "run");
+        for (const std::string& x : {std::string("--actor-endpoint"), endpoint, std::string("--actor-id"), std::to_string(i),
+                                     std::string("--actor-stage"), std::to_string(stage), std::string("--actor-seed"), std::to_string(seed)})
+          a.push_back(x);
+        actors->args.push_back(a);
+        actors->pids.push_back(examples::spawn_self(a));
+      }
+    };
+    hooks.supervise = [actors, &progress] {
+      for (std::size_t i = 0; i < actors->pids.size(); ++i) {
+        int status = 0;
+        if (::waitpid(actors->pids[i], &status, WNOHANG) != actors->pids[i]) continue;
+        if (++actors->restarts > 10) throw std::runtime_error("fleet: actor processes keep ending mid-stage (10 restarts)");
+        progress.note("", "fleet: actor " + std::to_string(i) + " ended mid-stage (status " + std::to_string(status) + "): restarted");
+        actors->pids[i] = examples::spawn_self(actors->args[i]);
+      }
+    };
+    hooks.stop = [actors, &progress](fleet::FleetLearner<float>& f) {
+      const std::vector<int> codes = examples::collect_actors(f, actors->pids);
+      const fleet::LearnerStats& s = f.stats();
+      std::string exits;
+      for (int c : codes) exits += (exits.empty() ? "" : ",") + std::to_string(c);
+      progress.note("", "fleet: " + std::to_string(s.episodes) + " episodes from " + std::to_string(codes.size()) + " actors, " +
+                            std::to_string(s.version) + " versions, " +
+                            std::to_string(s.rejected) + " rejected, " + std::to_string(s.dropped_episodes) + " dropped, " +
+                            std::to_string(actors->restarts) + " restarts, actor exits " + exits);
+    };
+    return std::make_unique<fleet::FleetEpisodes<float>>(lc, trainer, hooks);
+  });
+}
+
+// An actor process of stage `acting.actor_stage`: the stage's task with its operator attached.
+int run_stage_actor(const Suite& suite, const ContinualConfig& cfg, const ActingOptions& acting) {
+  const std::vector<ContinualTask> tasks = suite.tasks();
+  if (acting.actor_stage < 0 || acting.actor_stage >= int(tasks.size()))
+    throw std::invalid_argument("--actor-stage: expected 0.." + std::to_string(tasks.size() - 1) + ", found " + std::to_string(acting.actor_stage));
+  const ContinualTask& task = tasks[std::size_t(acting.actor_stage)];
+  fleet::ActorConfig ac;
+  ac.endpoint = acting.actor_endpoint;
+  ac.actor_id = acting.actor_id;
+  ac.chunk = kChunk;
+  ac.max_backlog = acting.lead;
+  fleet::FleetActor<float> actor(ac, task.env->observation_spec(), task.env->action_dim(), cfg.rlpd.model, acting.actor_seed);
+  examples::ActorLoop loop;
+  loop.name = "actor " + std::to_string(acting.actor_id) + ", " + task.name;
+  loop.wait_for_parameters = true;
+  loop.seed = acting.actor_seed;
+  loop.episode_stream = 1000003ULL * (acting.actor_id + 1);
+  return examples::run_actor_loop(actor, *task.env, task.op, loop);
+}
+#endif
+
 // An online method's run, resumed after the last completed stage saved under `out`.
 RunReport run_online(const std::string& method, const Suite& suite, const ContinualConfig& cfg, const BaselineOptions& o,
-                     const json& config, std::uint64_t seed, const std::string& out) {
+                     const json& config, std::uint64_t seed, const std::string& out, const ActingOptions& acting) {
   ContinualMethod<float> parts = InteractiveDistillation<float>::method_from_config(cfg);
   if (method == "ewc") {
     EwcConfig ec;
@@ -106,6 +198,11 @@ RunReport run_online(const std::string& method, const Suite& suite, const Contin
   if (method == "experts") {
     runner.set_hooks(expert_snapshot_hooks(std::make_shared<std::vector<PolicySnapshot<float>>>()));
   }
+#ifdef CIDER_HAVE_FLEET
+  if (acting.actors > 0) serve_stages_from_actors(runner, acting, progress);
+#else
+  if (acting.actors > 0) throw std::invalid_argument("--actors: this build has no fleet layer (cider::fleet needs libzmq3-dev and cppzmq-dev)");
+#endif
   return make_run_report(method, config, seed, task_names(suite), runner.run(), cfg.eval_sets, cfg.eval_episodes,
                          double(cfg.trainer.max_env_steps));
 }
@@ -167,6 +264,21 @@ int main(int argc, char** argv) {
   run->add_option("--label", label, "how summaries and pictures name this run (default: the method), e.g. for an ablation");
   run->add_option("--out", out, "run directory (default runs/<method>-<suite>-s<seed>)");
   run->add_flag("--print-config", print_config, "print the full configuration as JSON and exit");
+  ActingOptions acting;
+  run->add_option("--actors", acting.actors,
+                  "online methods: each stage's episodes from this many actor processes over ZeroMQ on loopback (0: in this process)")
+      ->check(CLI::Range(0, 64))
+      ->capture_default_str();
+  run->add_option("--actor-lead", acting.lead,
+                  "with --actors: an actor acts at most this many learner steps ahead of the learner (the learner makes "
+                  "trainer.learner_steps_per_env_step per env step all the same)")
+      ->check(CLI::Range(0LL, 1000000LL))
+      ->capture_default_str();
+  // set by the learner for the actor processes it starts
+  run->add_option("--actor-endpoint", acting.actor_endpoint)->group("");
+  run->add_option("--actor-id", acting.actor_id)->group("");
+  run->add_option("--actor-stage", acting.actor_stage)->group("");
+  run->add_option("--actor-seed", acting.actor_seed)->group("");
 
   CLI::App* summary = app.add_subcommand("summary", "collect several runs' reports into one table and figure");
   std::vector<std::string> inputs;
@@ -220,6 +332,19 @@ int main(int argc, char** argv) {
       std::cout << config.dump(2) << "\n";
       return 0;
     }
+    if (!acting.actor_endpoint.empty()) {
+#ifdef CIDER_HAVE_FLEET
+      return run_stage_actor(suite, cfg, acting);
+#else
+      throw std::invalid_argument("--actor-endpoint: this build has no fleet layer");
+#endif
+    }
+    if (acting.actors > 0 && offline) throw std::invalid_argument("--actors is for the online methods (the offline ones do not act)");
+    if (acting.actors > 0) config["fleet_actors"] = acting.actors;
+    for (int i = 1, after_run = 0; i < argc; ++i) {  // this run's arguments, for its actor processes
+      if (after_run) acting.run_args.push_back(argv[i]);
+      after_run = after_run || std::string(argv[i]) == "run";
+    }
     config["suite"] = suite_name;
     config["suite_tasks"] = suite.envs.size();
     config["order"] = suite.order;
@@ -228,7 +353,7 @@ int main(int argc, char** argv) {
     if (out.empty()) out = "runs/" + method + "-" + suite_name + "-s" + std::to_string(seed);
 
     RunReport report = offline ? run_offline_method(method, suite, cfg, baselines, config, seed, out, data)
-                               : run_online(method, suite, cfg, baselines, config, seed, out);
+                               : run_online(method, suite, cfg, baselines, config, seed, out, acting);
     report.label = label;
     write_report(report, out);
     print_matrix(report);

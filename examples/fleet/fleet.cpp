@@ -17,15 +17,10 @@
 // acknowledges episodes only once saved; re-running the learner with the same --out resumes there
 // (the evaluation curve of the report restarts), and the actors resend what was not acknowledged.
 #include "cider/eval/evaluate.hpp"
-#include "cider/fleet/fleet.hpp"
+#include "actor_process.hpp"
 #include "suites.hpp"
 
 #include <CLI/CLI.hpp>
-
-#include <signal.h>
-#include <sys/prctl.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <cmath>
 #include <fstream>
@@ -106,90 +101,29 @@ int run_actor(const Options& o) {
   ac.curve = o.curve;
   ac.max_backlog = o.lag;
   fleet::FleetActor<float> actor(ac, task.env->observation_spec(), task.env->action_dim(), rc.model, o.seed);
-  auto last_contact = Clock::now();
-  long long heard = 0;
-  // false once the run is over, or the learner has been silent for a minute (this process gives up).
-  const auto alive = [&] {
-    actor.poll();
-    const long long now_heard = actor.stats().acks + actor.stats().params_applied;
-    if (now_heard != heard) {
-      heard = now_heard;
-      last_contact = Clock::now();
-    }
-    return !actor.stop_requested() && Clock::now() - last_contact < std::chrono::seconds(60);
-  };
-  while (!actor.connected() && alive()) {
-    if (actor.stats().rejections > 0) throw std::runtime_error("actor " + std::to_string(o.id) + ": " + actor.stats().last_error);
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
-  const std::uint64_t stream = 1000003ULL * (o.id + 1);
-  if (o.id == 0) {  // the operator's demonstrations, as OnlineTrainer::collect_demonstrations
-    task.env->set_operator(nullptr);
-    for (int d = 0; d < o.demonstrations && alive(); ++d) {
-      const std::uint64_t s = derive_seed(o.seed, seed_streams::demonstration, std::uint64_t(d));
-      Observation obs = task.env->reset(s);
-      task.op->on_reset(obs, s);
-      for (bool done = false; !done;) {
-        const std::optional<Vector> a = task.op->demonstrate(obs);
-        if (!a) throw std::invalid_argument("the operator cannot demonstrate");
-        const StepResult r = task.env->step(*a);
-        actor.record(obs, r, true);
-        done = r.terminated || r.truncated;
-        obs = r.observation;
-      }
-    }
-  }
-  task.env->set_operator(task.op);
-  for (std::uint64_t e = 0; alive(); ++e) {
-    actor.seed_policy(derive_seed(o.seed, seed_streams::policy, stream + e));
-    Observation obs = task.env->reset(derive_seed(o.seed, seed_streams::training, stream + e));
-    for (bool done = false; !done;) {
-      actor.poll();
-      actor.pace();
-      const StepResult r = task.env->step(actor.act(obs, false).cast<float>());
-      actor.record(obs, r);
-      done = r.terminated || r.truncated;
-      obs = r.observation;
-    }
-  }
-  const fleet::ActorStats& s = actor.stats();
-  std::cerr << "[actor " << o.id << "] episodes " << s.episodes_recorded << ", parameters applied " << s.params_applied
-            << " (last version " << actor.param_version() << "), send failures " << s.send_failures << ", resent episodes "
-            << s.episodes_resent << (actor.stop_requested() ? "" : ", gave up: no learner for 60 s") << "\n";
-  return actor.stop_requested() ? 0 : 3;
+  examples::ActorLoop loop;
+  loop.name = "actor " + std::to_string(o.id);
+  loop.demonstrations = o.id == 0 ? o.demonstrations : 0;  // actor 0 records them, as OnlineTrainer does
+  loop.seed = o.seed;
+  loop.episode_stream = 1000003ULL * (o.id + 1);
+  return examples::run_actor_loop(actor, *task.env, task.op, loop);
 }
 
 // ------------------------------------------------------------------------------------------------
 // learner process
 
-std::vector<pid_t> spawn_actors(const Options& o, const std::string& endpoint, char** argv) {
+std::vector<pid_t> spawn_actors(const Options& o, const std::string& endpoint) {
   std::vector<pid_t> pids;
-  for (int i = 0; i < o.actors; ++i) {
-    std::vector<std::string> args = {"/proc/self/exe", "actor", "--endpoint", endpoint, "--id", std::to_string(i),
-                                     "--suite", o.suite, "--tasks", std::to_string(o.tasks), "--task", std::to_string(o.task),
-                                     "--preset", o.preset, "--seed", std::to_string(o.seed), "--chunk", std::to_string(o.chunk),
-                                     "--demonstrations", std::to_string(o.demonstrations), "--lag",
-                                     std::to_string(o.lag < 0 && o.ratio > 0 ? o.publish_every : o.lag)};
-    const pid_t parent = ::getpid();
-    const pid_t pid = ::fork();
-    if (pid < 0) throw std::runtime_error("fork failed");
-    if (pid == 0) {
-      ::prctl(PR_SET_PDEATHSIG, SIGTERM);  // the actors of `run` end with their learner (a killed one too)
-      if (::getppid() != parent) ::_exit(0);  // the learner died before prctl
-      std::vector<char*> cargs;
-      for (std::string& a : args) cargs.push_back(a.data());
-      cargs.push_back(nullptr);
-      ::execv("/proc/self/exe", cargs.data());
-      std::perror("execv");
-      ::_exit(127);
-    }
-    pids.push_back(pid);
-  }
-  (void)argv;
+  for (int i = 0; i < o.actors; ++i)
+    pids.push_back(examples::spawn_self({"actor", "--endpoint", endpoint, "--id", std::to_string(i), "--suite", o.suite, "--tasks",
+                                         std::to_string(o.tasks), "--task", std::to_string(o.task), "--preset", o.preset, "--seed",
+                                         std::to_string(o.seed), "--chunk", std::to_string(o.chunk), "--demonstrations",
+                                         std::to_string(o.demonstrations), "--lag",
+                                         std::to_string(o.lag < 0 && o.ratio > 0 ? o.publish_every : o.lag)}));
   return pids;
 }
 
-int run_learner(const Options& o, char** argv, bool spawn) {
+int run_learner(const Options& o, bool spawn) {
   Task task = make_task(o);
   const RlpdConfig rc = rlpd_config(o, task.suite.info);
   const long long steps = budget(o, task.suite.info);
@@ -214,7 +148,7 @@ int run_learner(const Options& o, char** argv, bool spawn) {
   const auto start = Clock::now();
   Options actor_options = o;
   if (resumed) actor_options.demonstrations = 0;  // the saved demo buffer holds them
-  const std::vector<pid_t> pids = spawn ? spawn_actors(actor_options, fleet.endpoint(), argv) : std::vector<pid_t>{};
+  const std::vector<pid_t> pids = spawn ? spawn_actors(actor_options, fleet.endpoint()) : std::vector<pid_t>{};
   PolicyRunner<float> runner(learner.model().encoder, learner.model().policy, learner.model().store);
   json curve = json::array();
   const auto evaluate_now = [&] {
@@ -251,22 +185,7 @@ int run_learner(const Options& o, char** argv, bool spawn) {
   if (!save_dir.empty()) fleet.save(save_dir);
   fleet.publish();
   fleet.broadcast_stop();
-  // let the stop reach every actor, then collect them (killed after 10 s)
-  const auto until = Clock::now() + std::chrono::seconds(10);
-  std::vector<int> exit_codes;
-  for (pid_t pid : pids) {
-    int status = 0;
-    while (::waitpid(pid, &status, WNOHANG) == 0) {
-      fleet.poll(5);
-      if (Clock::now() > until) {
-        ::kill(pid, SIGTERM);
-        ::waitpid(pid, &status, 0);
-        break;
-      }
-      fleet.broadcast_stop();
-    }
-    exit_codes.push_back(WIFEXITED(status) ? WEXITSTATUS(status) : -1);
-  }
+  const std::vector<int> exit_codes = examples::collect_actors(fleet, pids);
   const fleet::LearnerStats& s = fleet.stats();
   json report = {{"task", task.name},
                  {"suite", o.suite},
@@ -358,7 +277,7 @@ int main(int argc, char** argv) {
     if (*learner) o.actors = 0;
     if (*run && o.curve.enabled())
       throw std::invalid_argument("run starts its actors on loopback without CurveZMQ: use the learner and actor subcommands for keys");
-    return run_learner(o, argv, bool(*run));
+    return run_learner(o, bool(*run));
   } catch (const std::exception& e) {
     std::cerr << "cider_fleet: " << e.what() << "\n";
     return 1;

@@ -1,12 +1,14 @@
 // Actors and a learner on loopback TCP: transitions into the buffers with the trainer's rules,
 // parameter versions back; malformed and mismatched messages counted; an actor killed mid-episode
-// (SIGKILL of a child process) and restarted; the learner restarted; a slow actor; CurveZMQ.
+// (SIGKILL of a child process) and restarted; the learner restarted; a slow actor; CurveZMQ; an
+// OnlineTrainer fed by an actor (FleetEpisodes).
 // Every wait is bounded (a few seconds at most).
 #include <doctest/doctest.h>
 
 #include "../test_util.hpp"
 #include "cider/env/point_reach.hpp"
 #include "cider/fleet/actor.hpp"
+#include "cider/fleet/fleet_episodes.hpp"
 #include "cider/fleet/learner.hpp"
 
 #include <poll.h>
@@ -14,6 +16,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <thread>
 
 using namespace cider;
@@ -537,5 +540,91 @@ TEST_CASE("configuration and address errors are clear") {
   ac.endpoint = fleet.endpoint();
   ac.chunk = 0;
   CHECK_THROWS_WITH_AS(FleetActor<float>(ac, s.env.observation_spec(), 2, s.rlpd.model, 1), doctest::Contains("chunk"),
+                       std::invalid_argument);
+}
+
+TEST_CASE("an OnlineTrainer learns from actors' episodes (FleetEpisodes): counts, ratio, hooks, stop at the end") {
+  Setup s;
+  TrainerConfig tc;
+  tc.demonstrations = 2;
+  tc.max_env_steps = 600;
+  tc.eval_interval = 200;
+  tc.eval_episodes = 3;
+  tc.stop_on_success = false;
+  tc.log_interval = 0;
+  tc.online_capacity = 5000;
+  tc.demo_capacity = 5000;
+  OnlineTrainer<float> trainer(s.env, &s.op, s.learner, tc, 11);
+  long long hook_calls = 0;
+  trainer.set_after_learner_step([&] { ++hook_calls; });
+
+  PointReach actor_env{point_reach_task(0, 3)};
+  PointReachOperator actor_op{actor_env, 100};
+  actor_env.set_operator(&actor_op);
+  std::thread actor_thread;
+  std::atomic<bool> actor_saw_stop{false}, actor_had_parameters_first{true};
+  int starts = 0, stops = 0;
+  fleet::FleetActorHooks<float> hooks;
+  hooks.start = [&](const std::string& endpoint) {
+    ++starts;
+    actor_thread = std::thread([&, endpoint] {
+      ActorConfig ac;
+      ac.endpoint = endpoint;
+      ac.actor_id = 4;
+      ac.chunk = 16;
+      ac.max_backlog = 2;
+      FleetActor<float> a(ac, actor_env.observation_spec(), actor_env.action_dim(), s.rlpd.model, 99);  // another seed: not version 0
+      const auto until = Clock::now() + std::chrono::seconds(20);
+      while (a.stats().params_applied == 0 && Clock::now() < until) a.poll_wait(5);
+      actor_had_parameters_first = a.stats().params_applied > 0;
+      for (std::uint64_t e = 0; !a.stop_requested() && Clock::now() < until; ++e) {
+        Observation obs = actor_env.reset(100 + e);
+        for (bool done = false; !done && !a.stop_requested();) {
+          a.poll();
+          a.pace();
+          const StepResult r = actor_env.step(a.act(obs, false).cast<float>());
+          a.record(obs, r);
+          done = r.terminated || r.truncated;
+          obs = r.observation;
+        }
+      }
+      actor_saw_stop = a.stop_requested();
+    });
+  };
+  hooks.stop = [&](FleetLearner<float>& f) {
+    ++stops;
+    const auto until = Clock::now() + std::chrono::seconds(10);
+    while (!actor_saw_stop && Clock::now() < until) {
+      f.poll(5);
+      f.broadcast_stop();
+    }
+    actor_thread.join();
+  };
+  FleetEpisodes<float> episodes(s.learner_config(), trainer, hooks);
+  trainer.set_episode_source(&episodes);
+  const TrainerState& st = trainer.run();
+
+  CHECK(starts == 1);
+  CHECK(stops == 1);
+  CHECK(actor_had_parameters_first);
+  CHECK(actor_saw_stop);
+  CHECK(st.env_steps >= tc.max_env_steps);
+  CHECK(st.env_steps == episodes.stats().env_steps);
+  CHECK(st.episodes == episodes.stats().episodes);
+  CHECK(st.interventions == episodes.stats().interventions);
+  CHECK(trainer.online().size() == st.env_steps);  // the trainer's own buffer holds the actor's episodes
+  CHECK(trainer.demo().size() == st.demonstration_transitions + st.interventions);
+  CHECK(st.demonstration_transitions > 0);  // recorded by the trainer before the actor started
+  CHECK(st.learner_steps == episodes.stats().learner_steps);
+  CHECK(hook_calls == st.learner_steps);  // the after-step hook follows every learner step
+  CHECK(st.learner_steps <= episodes.stats().received_steps);  // at most the trainer's ratio (1)
+  CHECK(st.learner_steps >= st.env_steps - 200);
+  CHECK(st.curve.size() == 4);  // evaluations at 0, 200, 400, 600 in the trainer's env
+  CHECK(episodes.stats().rejected == 0);
+  CHECK(episodes.stats().version >= 1);
+
+  tc.learner_steps_per_env_step = 0;
+  OnlineTrainer<float> no_learning(s.env, &s.op, s.learner, tc, 12);
+  CHECK_THROWS_WITH_AS(FleetEpisodes<float>(s.learner_config(), no_learning, {}), doctest::Contains("learner_steps_per_env_step"),
                        std::invalid_argument);
 }

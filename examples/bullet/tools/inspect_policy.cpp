@@ -9,8 +9,9 @@
 // --run is a `cider_continual run` directory of the Bullet suite (its report.json gives the
 // networks, the task order and the clearance). The policy is experts/<stage> for an experts run,
 // or --snapshot DIR (any policy snapshot). --trace K prints every step of episode K.
-// --learner DIR (a learner checkpoint, e.g. the run's learner/ after a one-task run) loads the
-// critics too: the trace then shows min_e Q(s, policy action) against min_e Q(s, operator action).
+// --learner DIR (a learner checkpoint, e.g. a continual run's learner/: the policy after its last
+// completed stage) loads every group, the critics too: the trace then shows min_e Q(s, policy
+// action) against min_e Q(s, operator action). Without --snapshot the policy is the checkpoint's.
 // --noise-scale X multiplies the perception noise (0: exact poses), to see how much of a
 // failure the policy's noisy view of the fixture explains.
 
@@ -35,8 +36,9 @@ const char* kUsage =
     "  --run DIR          a `cider_continual run --suite bullet` directory (networks, task order, clearance)\n"
     "  --stage K          the task of stage K (0-based); the policy is DIR/experts/<K> unless --snapshot\n"
     "  --snapshot DIR     another policy snapshot of the same networks\n"
-    "  --learner DIR      a learner checkpoint: its critics' min-Q of the policy's and the operator's action\n"
-    "                     are shown along the traced episode\n"
+    "  --learner DIR      a learner checkpoint (e.g. DIR/learner: the policy after the last completed stage);\n"
+    "                     its policy unless --snapshot, and its critics' min-Q of the policy's and the\n"
+    "                     operator's action along the traced episode\n"
     "  --episodes N       episodes to replay (default 20), from --seed S (default 7)\n"
     "  --trace E          print every step of episode E\n"
     "  --noise-scale X    multiply the perception noise (0: exact poses)\n";
@@ -105,8 +107,12 @@ int main(int argc, char** argv) {
     cider::ActorCriticConfig model;
     cider::detail::read_config(config.at("rlpd").at("model"), "config.rlpd.model", model);
     cider::ActorCritic<float> ac(env.observation_spec(), env.action_dim(), model, 0);
-    const std::filesystem::path snap = o.snapshot.empty() ? cider::expert_snapshot_dir(run, std::size_t(o.stage)) : std::filesystem::path(o.snapshot);
-    cider::load_policy(ac, cider::load_policy_snapshot<float>(snap), snap.string());
+    // the policy: --snapshot, else the learner checkpoint alone if given, else the experts run's snapshot
+    const bool from_learner = o.snapshot.empty() && !o.learner.empty();
+    const std::filesystem::path snap = from_learner ? std::filesystem::path(o.learner)
+                                       : o.snapshot.empty() ? cider::expert_snapshot_dir(run, std::size_t(o.stage))
+                                                            : std::filesystem::path(o.snapshot);
+    if (!from_learner) cider::load_policy(ac, cider::load_policy_snapshot<float>(snap), snap.string());
     if (!o.learner.empty()) {
       const cider::CheckpointReader reader(o.learner);
       cider::CheckpointRestore restore(reader);

@@ -144,6 +144,12 @@ class InteractiveDistillation {
 
   void set_hooks(StageHooks<T> hooks) { hooks_ = std::move(hooks); }
 
+  // Where each stage's online episodes come from: a factory called after the stage's trainer is
+  // set up (its buffers preloaded); the source lives until the stage ends. Empty (the default):
+  // the trainer runs them in the task's env. E.g. actor processes (fleet/fleet_episodes.hpp).
+  using EpisodeSourceFactory = std::function<std::unique_ptr<EpisodeSource<T>>(std::size_t stage, OnlineTrainer<T>& trainer)>;
+  void set_episode_sources(EpisodeSourceFactory factory) { episode_sources_ = std::move(factory); }
+
   Rlpd<T>& learner() { return *learner_; }
   const std::vector<StageResult>& results() const { return results_; }
   const ArchiveStore& archives() const { return archives_; }
@@ -185,6 +191,8 @@ class InteractiveDistillation {
     OnlineTrainer<T> trainer(*task.env, task.op, *learner_, tc, derive_seed(seed_, seed_streams::stage_trainer, k), progress_);
     if (method_.replay) method_.replay->preload(archives_, trainer.online());
     const Eigen::Index preloaded = trainer.online().size();
+    const std::unique_ptr<EpisodeSource<T>> source = episode_sources_ ? episode_sources_(k, trainer) : nullptr;
+    trainer.set_episode_source(source.get());
 
     StageResult result;
     result.task = task.name;
@@ -246,7 +254,8 @@ class InteractiveDistillation {
 
   void log_stage(std::size_t k) const {
     const StageResult& r = results_[k];
-    std::string line = "stage " + std::to_string(k + 1) + " (" + r.task + "): " + std::to_string(r.training.env_steps) + " env steps, solved " +
+    std::string line = "stage " + std::to_string(k + 1) + " (" + r.task + "): " + std::to_string(r.training.env_steps) + " env steps, " +
+                       std::to_string(r.training.learner_steps) + " learner steps, solved " +
                        (r.training.solved ? "yes" : "no") + ", " + std::to_string(r.distill_updates) + " distillation updates, " +
                        StreamProgress::format(r.wall_seconds) + " s; success on seen tasks:";
     for (std::size_t i = 0; i < r.eval_sets.size(); ++i) line += " " + tasks_[i].name + "=" + StreamProgress::format(mean_of(r.eval_sets[i]));
@@ -321,6 +330,7 @@ class InteractiveDistillation {
   Tape<T> distill_tape_;
   std::vector<StageResult> results_;
   StageHooks<T> hooks_;
+  EpisodeSourceFactory episode_sources_;
 };
 
 }  // namespace cider

@@ -4,7 +4,9 @@
 // transition into the online buffer, intervened ones into the demo buffer too), learner steps per
 // env step, periodic deterministic evaluation and a success criterion (evaluation success rate at
 // or above a threshold). Checkpoints at episode ends hold everything needed to continue exactly:
-// learner, optimisers, buffers, generators and counters.
+// learner, optimisers, buffers, generators and counters. An EpisodeSource replaces the trainer's
+// own episodes (e.g. episodes from actor processes: fleet/fleet_episodes.hpp); the demonstrations,
+// evaluations, criterion and hand-over stay the trainer's.
 
 #include "cider/algo/learner_checkpoint.hpp"
 #include "cider/detail/config_reader.hpp"
@@ -16,6 +18,7 @@
 #include <chrono>
 #include <deque>
 #include <functional>
+#include <optional>
 
 namespace cider {
 
@@ -152,6 +155,22 @@ inline TrainerState trainer_state_from_json(const json& j, const std::string& wh
 }
 
 template <class T>
+class OnlineTrainer;
+
+// Where a trainer's online episodes come from when not from its own env. collect() stores at
+// least one whole episode in trainer.online() / trainer.demo() under the trainer's buffer rules,
+// reports it with count_env_steps() and count_episode(), and reports every learner step it makes
+// meanwhile with after_learner_step(); finish() is called once when training ends (before the
+// final evaluation and hand-over).
+template <class T>
+class EpisodeSource {
+ public:
+  virtual ~EpisodeSource() = default;
+  virtual void collect(OnlineTrainer<T>& trainer) = 0;
+  virtual void finish(OnlineTrainer<T>& trainer) { (void)trainer; }
+};
+
+template <class T>
 class OnlineTrainer {
  public:
   // Runs after every learner step (Interactive Distillation adds its updates here).
@@ -181,18 +200,20 @@ class OnlineTrainer {
 
   void set_after_learner_step(AfterLearnerStep f) { after_step_ = std::move(f); }
   void set_extra_metrics(ExtraMetrics f) { extra_metrics_ = std::move(f); }
+  // Episodes from `source` (not owned; nullptr: the trainer's own env) from the next run() on.
+  void set_episode_source(EpisodeSource<T>* source) { source_ = source; }
 
   // Trains until the success criterion holds (if stop_on_success) or the env-step budget is spent.
   const TrainerState& run() {
-    const auto start = std::chrono::steady_clock::now();
-    const double wall_before = state_.wall_seconds;
-    auto elapsed = [&] { return wall_before + std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
+    run_start_ = std::chrono::steady_clock::now();
+    wall_before_ = state_.wall_seconds;
     if (state_.env_steps < config_.max_env_steps) state_.restored_best = false;  // more training: hand over again at the end
     if (config_.policy_average > 0 && average_.empty()) start_average();
     if (!state_.demonstrations_done) collect_demonstrations();
     if (config_.eval_interval > 0 && state_.curve.empty()) evaluate_now();  // the starting point of the curve (forward transfer)
     while (state_.env_steps < config_.max_env_steps && !(state_.solved && config_.stop_on_success)) {
-      run_episode(elapsed);
+      if (source_) source_->collect(*this);
+      else run_episode();
       state_.wall_seconds = elapsed();
       if (config_.eval_interval > 0 && state_.env_steps >= state_.next_eval) {
         evaluate_now();
@@ -203,6 +224,7 @@ class OnlineTrainer {
         while (state_.next_checkpoint <= state_.env_steps) state_.next_checkpoint += config_.checkpoint_interval;
       }
     }
+    if (source_) source_->finish(*this);
     if (config_.restore_best && !state_.solved && !state_.restored_best && !state_.curve.empty() &&
         state_.curve.back().success < state_.best_success)
       restore_best();
@@ -283,7 +305,36 @@ class OnlineTrainer {
     restore.commit();
   }
 
+  // For an EpisodeSource: one learner step was made on online() and demo() with these stats
+  // (the caller's after-step hook and the policy average follow it, as in the trainer's own episodes).
+  void after_learner_step(const RlpdStats& stats) {
+    state_.last_stats = stats;
+    ++state_.learner_steps;
+    if (after_step_) after_step_();
+    if (!average_.empty()) update_average();
+  }
+  // For an EpisodeSource: n more online transitions were stored, `interventions` of them the
+  // operator's (a progress line at every log_interval crossed).
+  void count_env_steps(long long n, long long interventions) {
+    const long long before = state_.env_steps;
+    state_.env_steps += n;
+    state_.interventions += interventions;
+    if (config_.log_interval > 0 && state_.env_steps / config_.log_interval > before / config_.log_interval) {
+      state_.wall_seconds = elapsed();
+      log_line("train");
+    }
+  }
+  // For an EpisodeSource: one more episode ended; its success, if the source knows it.
+  void count_episode(std::optional<bool> success) {
+    ++state_.episodes;
+    if (!success) return;
+    state_.recent_success.push_back(*success ? 1 : 0);
+    if (state_.recent_success.size() > 20) state_.recent_success.pop_front();
+  }
+
   const TrainerState& state() const { return state_; }
+  std::uint64_t seed() const { return seed_; }
+  Rlpd<T>& learner() { return learner_; }
   ReplayBuffer& online() { return online_; }
   ReplayBuffer& demo() { return demo_; }
   PolicyRunner<T>& runner() { return runner_; }
@@ -358,8 +409,7 @@ class OnlineTrainer {
                                        StreamProgress::format(state_.curve.back().success) + ")");
   }
 
-  template <class Elapsed>
-  void run_episode(Elapsed&& elapsed) {
+  void run_episode() {
     env_.set_operator(operator_);
     const std::uint64_t index = std::uint64_t(state_.episodes);
     runner_.seed(derive_seed(seed_, seed_streams::policy, index));
@@ -372,30 +422,18 @@ class OnlineTrainer {
       if (s.intervened && policy_acted_last && !config_.bootstrap_into_takeover) online_.set_terminated(online_.last_index());
       online_.add(obs, s.action, s.reward, s.observation, s.terminated, s.truncated, s.intervened);
       policy_acted_last = !s.intervened;
-      if (s.intervened) {
-        demo_.add(obs, s.action, s.reward, s.observation, s.terminated, s.truncated, true);
-        ++state_.interventions;
-      }
-      ++state_.env_steps;
+      if (s.intervened) demo_.add(obs, s.action, s.reward, s.observation, s.terminated, s.truncated, true);
       success = success || s.success;
       done = s.terminated || s.truncated;
       obs = s.observation;
-      if (state_.env_steps > config_.learning_starts)
-        for (int u = 0; u < config_.learner_steps_per_env_step; ++u) {
-          state_.last_stats = learner_.step(online_, demo_);
-          ++state_.learner_steps;
-          if (after_step_) after_step_();
-          if (!average_.empty()) update_average();
-        }
-      if (config_.log_interval > 0 && state_.env_steps % config_.log_interval == 0) {
-        state_.wall_seconds = elapsed();
-        log_line("train");
-      }
+      if (state_.env_steps + 1 > config_.learning_starts)
+        for (int u = 0; u < config_.learner_steps_per_env_step; ++u) after_learner_step(learner_.step(online_, demo_));
+      count_env_steps(1, s.intervened ? 1 : 0);
     }
-    ++state_.episodes;
-    state_.recent_success.push_back(success ? 1 : 0);
-    if (state_.recent_success.size() > 20) state_.recent_success.pop_front();
+    count_episode(success);
   }
+
+  double elapsed() const { return wall_before_ + std::chrono::duration<double>(std::chrono::steady_clock::now() - run_start_).count(); }
 
   void log_line(const char* what) const {
     if (!progress_ || config_.log_interval == 0) return;
@@ -408,7 +446,8 @@ class OnlineTrainer {
     p.phase = what;
     p.step = state_.env_steps;
     p.budget = config_.max_env_steps;
-    p.metrics = {{"ep", double(state_.episodes)}, {"train-success(20)", recent}};
+    p.metrics = {{"ep", double(state_.episodes)}};
+    if (!state_.recent_success.empty()) p.metrics.push_back({"train-success(20)", recent});
     if (!state_.curve.empty()) p.metrics.push_back({"eval", state_.curve.back().success});
     p.metrics.insert(p.metrics.end(), {{"Q", state_.last_stats.q_mean},
                                        {"critic", state_.last_stats.critic_loss},
@@ -435,6 +474,9 @@ class OnlineTrainer {
   std::vector<VectorX<T>> average_;       // ... and their Polyak averages
   AfterLearnerStep after_step_;
   ExtraMetrics extra_metrics_;
+  EpisodeSource<T>* source_ = nullptr;
+  std::chrono::steady_clock::time_point run_start_;
+  double wall_before_ = 0;
 };
 
 }  // namespace cider

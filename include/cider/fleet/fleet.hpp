@@ -5,6 +5,7 @@
 
 #include "cider/fleet/actor.hpp"
 #include "cider/fleet/episode_staging.hpp"
+#include "cider/fleet/fleet_episodes.hpp"
 #include "cider/fleet/learner.hpp"
 #include "cider/fleet/messages.hpp"
 #include "cider/fleet/param_blob.hpp"

@@ -81,15 +81,28 @@ class FleetLearner {
  public:
   using AfterLearnerStep = std::function<void()>;
 
-  FleetLearner(LearnerConfig config, Rlpd<T>& learner)
+  // Stores into buffers of its own (config.online_capacity, config.demo_capacity).
+  FleetLearner(LearnerConfig config, Rlpd<T>& learner) : FleetLearner(std::move(config), learner, nullptr, nullptr) {}
+  // Stores into the caller's buffers (e.g. an OnlineTrainer's; not owned, same spec as the learner);
+  // the config's capacities are not used.
+  FleetLearner(LearnerConfig config, Rlpd<T>& learner, ReplayBuffer& online, ReplayBuffer& demo)
+      : FleetLearner(std::move(config), learner, &online, &demo) {}
+
+ private:
+  FleetLearner(LearnerConfig config, Rlpd<T>& learner, ReplayBuffer* online, ReplayBuffer* demo)
       : config_(std::move(config)),
         learner_(learner),
         spec_(learner.model().spec()),
         action_dim_(learner.model().action_dim()),
-        online_(spec_, action_dim_, config_.online_capacity),
-        demo_(spec_, action_dim_, config_.demo_capacity),
+        own_online_(online ? nullptr : std::make_unique<ReplayBuffer>(spec_, action_dim_, config_.online_capacity)),
+        own_demo_(demo ? nullptr : std::make_unique<ReplayBuffer>(spec_, action_dim_, config_.demo_capacity)),
+        online_(online ? *online : *own_online_),
+        demo_(demo ? *demo : *own_demo_),
         context_(1),
         session_(random_session()) {
+    for (const ReplayBuffer* b : {&online_, &demo_})
+      if (b->action_dim() != action_dim_ || b->spec().state_dim != spec_.state_dim || b->spec().cameras.size() != spec_.cameras.size())
+        throw std::invalid_argument("FleetLearner: a buffer's observation spec or action size differs from the learner's");
     if (config_.publish_every < 1) throw std::invalid_argument("FleetLearner: publish_every must be at least 1");
     if (config_.max_messages_per_poll < 1) throw std::invalid_argument("FleetLearner: max_messages_per_poll must be at least 1");
     if (config_.send_hwm < 1) throw std::invalid_argument("FleetLearner: send_hwm must be at least 1");
@@ -122,6 +135,8 @@ class FleetLearner {
     }
     endpoint_ = socket_.get(zmq::sockopt::last_endpoint);
   }
+
+ public:
 
   // Handles the waiting messages (at most max_messages_per_poll), waiting up to timeout_ms for the
   // first. Returns the number handled.
@@ -514,7 +529,9 @@ class FleetLearner {
   Rlpd<T>& learner_;
   ObservationSpec spec_;
   int action_dim_;
-  ReplayBuffer online_, demo_;
+  std::unique_ptr<ReplayBuffer> own_online_, own_demo_;
+  ReplayBuffer& online_;
+  ReplayBuffer& demo_;
   zmq::context_t context_;
   std::unique_ptr<ZapAuthenticator> zap_;
   zmq::socket_t socket_;

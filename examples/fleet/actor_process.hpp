@@ -9,7 +9,6 @@
 #include <unistd.h>
 
 #include <chrono>
-#include <cstdio>
 #include <iostream>
 #include <string>
 #include <thread>
@@ -84,18 +83,21 @@ inline int run_actor_loop(fleet::FleetActor<float>& actor, Env& env, Operator* o
 // a child process that ends with this one (PR_SET_PDEATHSIG), so a killed learner leaves no
 // stray actor behind.
 inline pid_t spawn_self(std::vector<std::string> args) {
+  // Everything that allocates happens before the fork: the learner has threads (ZeroMQ's), and the
+  // child of a threaded process may only make async-signal-safe calls until it execs.
+  args.insert(args.begin(), "/proc/self/exe");
+  std::vector<char*> cargs;
+  for (std::string& a : args) cargs.push_back(a.data());
+  cargs.push_back(nullptr);
   const pid_t parent = ::getpid();
   const pid_t pid = ::fork();
   if (pid < 0) throw std::runtime_error("fork failed");
   if (pid == 0) {
     ::prctl(PR_SET_PDEATHSIG, SIGTERM);
     if (::getppid() != parent) ::_exit(0);  // the learner died before prctl
-    args.insert(args.begin(), "/proc/self/exe");
-    std::vector<char*> cargs;
-    for (std::string& a : args) cargs.push_back(a.data());
-    cargs.push_back(nullptr);
     ::execv("/proc/self/exe", cargs.data());
-    std::perror("execv");
+    static const char failed[] = "execv of /proc/self/exe failed\n";
+    if (::write(2, failed, sizeof failed - 1) < 0) ::_exit(127);
     ::_exit(127);
   }
   return pid;

@@ -212,9 +212,11 @@ TEST_CASE("an actor killed mid-episode: the learner goes on, the partial episode
   Setup s;
   LearnerConfig lc = s.learner_config();
   lc.actor_timeout_ms = 400;
-  FleetLearner<float> fleet(lc, s.learner);
-  const std::string endpoint = fleet.endpoint();
-  int pipe_fd[2];
+  // The actor process is forked before the learner exists: a process with running threads (the
+  // learner's ZeroMQ I/O thread) must not fork and go on (a lock held at the fork, e.g. the
+  // sanitizers' allocator's, stays held in the child). The child learns the endpoint by a pipe.
+  int to_child[2], pipe_fd[2];
+  REQUIRE(::pipe(to_child) == 0);
   REQUIRE(::pipe(pipe_fd) == 0);
   const pid_t child = ::fork();
   REQUIRE(child >= 0);
@@ -222,8 +224,11 @@ TEST_CASE("an actor killed mid-episode: the learner goes on, the partial episode
     int code = 0;
     try {
       ::close(pipe_fd[0]);
+      ::close(to_child[1]);
+      char address[256] = {};
+      if (::read(to_child[0], address, sizeof address - 1) <= 0) ::_exit(3);
       Setup cs;
-      auto actor = cs.actor(endpoint, 1, 4);
+      auto actor = cs.actor(address, 1, 4);
       while (!actor->connected()) actor->poll_wait(5);
       int full = run_episode(*actor, cs.env, 1);
       const int partial = run_episode(*actor, cs.env, 2, 10);  // 10 steps of an episode that lasts longer
@@ -231,12 +236,18 @@ TEST_CASE("an actor killed mid-episode: the learner goes on, the partial episode
       int msg[2] = {full, partial};
       if (::write(pipe_fd[1], msg, sizeof msg) != sizeof msg) code = 2;
       for (;;) actor->poll_wait(100);
-    } catch (...) {
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "the actor process failed: %s\n", e.what());
       code = 1;
     }
     ::_exit(code);
   }
   ::close(pipe_fd[1]);
+  ::close(to_child[0]);
+  FleetLearner<float> fleet(lc, s.learner);
+  const std::string endpoint = fleet.endpoint();
+  REQUIRE(::write(to_child[1], endpoint.data(), endpoint.size()) == ssize_t(endpoint.size()));
+  ::close(to_child[1]);
   int msg[2] = {0, 0};
   bool got = false;
   const auto until = Clock::now() + std::chrono::seconds(10);

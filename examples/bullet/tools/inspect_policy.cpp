@@ -13,7 +13,9 @@
 // completed stage) loads every group, the critics too: the trace then shows min_e Q(s, policy
 // action) against min_e Q(s, operator action). Without --snapshot the policy is the checkpoint's.
 // --noise-scale X multiplies the perception noise (0: exact poses), to see how much of a
-// failure the policy's noisy view of the fixture explains.
+// failure the policy's noisy view of the fixture explains. --stochastic samples the actions as the
+// training episodes do (the operator still detached), to tell a failure of the mean from one of
+// the policy.
 
 #include "cider_bullet/scripted_operator.hpp"
 #include "cider_bullet/tasks.hpp"
@@ -32,7 +34,7 @@ namespace {
 
 const char* kUsage =
     "usage: cider_inspect_policy --run DIR [--stage K] [--snapshot DIR] [--learner DIR] [--episodes N] [--seed S]\n"
-    "                            [--trace E] [--noise-scale X]\n"
+    "                            [--trace E] [--noise-scale X] [--stochastic]\n"
     "  --run DIR          a `cider_continual run --suite bullet` directory (networks, task order, clearance)\n"
     "  --stage K          the task of stage K (0-based); the policy is DIR/experts/<K> unless --snapshot\n"
     "  --snapshot DIR     another policy snapshot of the same networks\n"
@@ -41,12 +43,14 @@ const char* kUsage =
     "                     operator's action along the traced episode\n"
     "  --episodes N       episodes to replay (default 20), from --seed S (default 7)\n"
     "  --trace E          print every step of episode E\n"
-    "  --noise-scale X    multiply the perception noise (0: exact poses)\n";
+    "  --noise-scale X    multiply the perception noise (0: exact poses)\n"
+    "  --stochastic       sample the policy's actions (as in training, without the operator) instead of its mean\n";
 
 struct Options {
   std::string run, snapshot, learner;
   int stage = 0, episodes = 20, trace = -1;
   double noise_scale = 1;
+  bool stochastic = false;
   std::uint64_t seed = 7;
 };
 
@@ -70,6 +74,7 @@ Options parse(int argc, char** argv) {
     else if (a == "--seed") o.seed = std::stoull(next());
     else if (a == "--trace") o.trace = std::stoi(next());
     else if (a == "--noise-scale") o.noise_scale = std::stod(next());
+    else if (a == "--stochastic") o.stochastic = true;
     else throw std::invalid_argument("unknown argument '" + a + "'");
   }
   if (o.run.empty()) throw std::invalid_argument("--run is required");
@@ -132,11 +137,12 @@ int main(int argc, char** argv) {
     int successes = 0;
     for (int k = 0; k < o.episodes; ++k) {
       cider::Observation obs = env.reset(cider::derive_seed(o.seed, cider::seed_streams::inspection, std::uint64_t(k)));
+      runner.seed(cider::derive_seed(o.seed, cider::seed_streams::policy, std::uint64_t(k)));
       double closest = goal_distance(env), max_force = 0;
       bool success = false;
       int steps = 0;
       for (bool done = false; !done; ++steps) {
-        const cider::Vector a = runner.act(obs, true).cast<float>();
+        const cider::Vector a = runner.act(obs, !o.stochastic).cast<float>();
         double q_policy = 0, q_operator = 0;
         if (k == o.trace && !o.learner.empty()) {
           q_policy = q_value(obs, a);

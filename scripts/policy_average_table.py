@@ -26,3 +26,8 @@ row('CIDER seed 3, stage 6, trained policy', 'paper-nostop-s3', 5)
 row('CIDER seed 3, stage 6, Polyak average 0.001', 'paper-avg6-s3', 5)
 row('CIDER seed 1, stage 6, trained policy', 'paper-nostop-s1', 5)
 row('CIDER seed 2, stage 6, trained policy', 'paper-nostop-s2', 5)
+for seed in range(1, 6):  # the full runs with averaging, as far as they got
+    d = 'paper-avg-s%d' % seed
+    f = os.path.join(B, 'bullet-paper', d, 'report.json')
+    if os.path.isfile(f) and json.load(open(f)).get('completed_stages', 0) >= 6:
+        row('CIDER seed %d, whole run with Polyak average 0.001' % seed, d, 5)

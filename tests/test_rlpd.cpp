@@ -460,6 +460,33 @@ TEST_CASE("a run that misses the criterion hands over its best evaluated paramet
   CHECK(plain.learner.model().store.values(store.require_group(groups::actor)).isZero());
 }
 
+TEST_CASE("restore_best_if_solved: a run trained on past the criterion hands over its best evaluation, not its last") {
+  for (const bool if_solved : {false, true}) {
+    CAPTURE(if_solved);
+    TrainerConfig tc = reach_trainer(1500);
+    tc.stop_on_success = false;  // trains on past the criterion (the same run as the test above)
+    tc.success_streak = 1;
+    tc.restore_best_if_solved = if_solved;
+    ReachRun run(1, tc);
+    run.trainer.run();
+    const TrainerState s = run.trainer.state();
+    REQUIRE(s.solved);
+    REQUIRE_FALSE(s.restored_best);  // its last evaluation was its best
+    auto& store = run.learner.model().store;
+    std::vector<VectorX<float>> at_best;
+    for (int g = 0; g < store.num_groups(); ++g) at_best.push_back(store.values(g));
+    // a swing below the best after the criterion, then the end of the run
+    store.values(store.require_group(groups::actor)).setZero();
+    CHECK(run.trainer.evaluate_now() < s.best_success);
+    run.trainer.run();
+    CHECK(run.trainer.state().restored_best == if_solved);
+    if (if_solved)
+      for (int g = 0; g < store.num_groups(); ++g) CHECK(store.values(g) == at_best[std::size_t(g)]);
+    else
+      CHECK(store.values(store.require_group(groups::actor)).isZero());
+  }
+}
+
 TEST_CASE("a Polyak-averaged policy follows its recursion, is what evaluations see and what a run hands over, and resumes exactly") {
   TrainerConfig tc = reach_trainer(300);
   tc.stop_on_success = false;

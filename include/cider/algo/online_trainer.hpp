@@ -44,6 +44,9 @@ struct TrainerConfig {
   // by accident. The periodic evaluations use other episodes than a success matrix's
   // evaluation sets, so this is model selection on held-out episodes.
   bool restore_best = true;
+  // With restore_best: hand over the best evaluation's parameters also when the criterion was met
+  // (a run that trains on past it, stop_on_success false, can end in a swing below its best).
+  bool restore_best_if_solved = false;
   // > 0: the evaluated and deployed policy is a Polyak average of the trained one (encoder and
   // actor groups), average <- (1 - rate) average + rate online after every learner step (and the
   // updates a caller adds after it); run() ends by copying the average into the trained groups, so
@@ -70,6 +73,7 @@ struct TrainerConfig {
     v.value("stop_on_success", c.stop_on_success);
     v.value("bootstrap_into_takeover", c.bootstrap_into_takeover);
     v.value("restore_best", c.restore_best);
+    v.value("restore_best_if_solved", c.restore_best_if_solved);
     v.number("policy_average", c.policy_average, Range::closed(0, 1));
     v.number("online_capacity", c.online_capacity, Range::closed(1, detail::kMaxCapacity));
     v.number("demo_capacity", c.demo_capacity, Range::closed(1, detail::kMaxCapacity));
@@ -225,7 +229,7 @@ class OnlineTrainer {
       }
     }
     if (source_) source_->finish(*this);
-    if (config_.restore_best && !state_.solved && !state_.restored_best && !state_.curve.empty() &&
+    if (config_.restore_best && (!state_.solved || config_.restore_best_if_solved) && !state_.restored_best && !state_.curve.empty() &&
         state_.curve.back().success < state_.best_success)
       restore_best();
     state_.wall_seconds = elapsed();
@@ -404,7 +408,8 @@ class OnlineTrainer {
     for (int g = 0; g < store.num_groups(); ++g) store.values(g) = best_.at(std::size_t(g));
     state_.restored_best = true;
     if (progress_ && config_.log_interval > 0)
-      progress_->note(env_.name(), "criterion not met: restored the parameters of the evaluation at step " + std::to_string(state_.best_at) +
+      progress_->note(env_.name(), std::string(state_.solved ? "last evaluation below the best" : "criterion not met") +
+                                       ": restored the parameters of the evaluation at step " + std::to_string(state_.best_at) +
                                        " (success " + StreamProgress::format(state_.best_success) + ", last " +
                                        StreamProgress::format(state_.curve.back().success) + ")");
   }

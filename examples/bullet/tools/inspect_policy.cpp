@@ -36,7 +36,7 @@ const char* kUsage =
     "usage: cider_inspect_policy --run DIR [--stage K] [--snapshot DIR] [--learner DIR] [--episodes N] [--seed S]\n"
     "                            [--trace E] [--noise-scale X] [--stochastic]\n"
     "  --run DIR          a `cider_continual run --suite bullet` directory (networks, task order, clearance)\n"
-    "  --stage K          the task of stage K (0-based); the policy is DIR/experts/<K> unless --snapshot\n"
+    "  --stage K          the task of stage K (0-based); the policy is DIR/experts/<K> unless --snapshot or --learner\n"
     "  --snapshot DIR     another policy snapshot of the same networks\n"
     "  --learner DIR      a learner checkpoint (e.g. DIR/learner: the policy after the last completed stage);\n"
     "                     its policy unless --snapshot, and its critics' min-Q of the policy's and the\n"

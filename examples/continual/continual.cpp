@@ -179,7 +179,7 @@ int run_stage_actor(const Suite& suite, const ContinualConfig& cfg, const Acting
   loop.name = "actor " + std::to_string(acting.actor_id) + ", " + task.name;
   loop.wait_for_parameters = true;
   loop.seed = acting.actor_seed;
-  loop.episode_stream = 1000003ULL * (acting.actor_id + 1);
+  loop.actor_id = acting.actor_id;
   return examples::run_actor_loop(actor, *task.env, task.op, loop);
 }
 #endif

@@ -21,7 +21,7 @@ struct ActorLoop {
   int demonstrations = 0;         // the operator's, recorded first (seeds as OnlineTrainer's)
   bool wait_for_parameters = false;  // act only with the learner's parameters (a continual stage's policy is not the initial one)
   std::uint64_t seed = 1;         // demonstration and episode seeds
-  std::uint64_t episode_stream = 0;  // offset of this actor's episode seeds
+  std::uint32_t actor_id = 0;     // each actor's episodes draw from their own seed range
 };
 
 // Runs the operator's demonstrations, then episodes of the policy with the operator attached,
@@ -60,9 +60,10 @@ inline int run_actor_loop(fleet::FleetActor<float>& actor, Env& env, Operator* o
     }
   }
   env.set_operator(op);
-  for (std::uint64_t e = 0; alive(); ++e) {
-    actor.seed_policy(derive_seed(loop.seed, seed_streams::policy, loop.episode_stream + e));
-    Observation obs = env.reset(derive_seed(loop.seed, seed_streams::training, loop.episode_stream + e));
+  const std::uint64_t first_episode = 1000003ULL * (loop.actor_id + 1);
+  for (std::uint64_t e = first_episode; alive(); ++e) {
+    actor.seed_policy(derive_seed(loop.seed, seed_streams::policy, e));
+    Observation obs = env.reset(derive_seed(loop.seed, seed_streams::training, e));
     for (bool done = false; !done;) {
       actor.poll();
       actor.pace();

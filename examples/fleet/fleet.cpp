@@ -105,7 +105,7 @@ int run_actor(const Options& o) {
   loop.name = "actor " + std::to_string(o.id);
   loop.demonstrations = o.id == 0 ? o.demonstrations : 0;  // actor 0 records them, as OnlineTrainer does
   loop.seed = o.seed;
-  loop.episode_stream = 1000003ULL * (o.id + 1);
+  loop.actor_id = o.id;
   return examples::run_actor_loop(actor, *task.env, task.op, loop);
 }
 

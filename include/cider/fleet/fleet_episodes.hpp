@@ -9,9 +9,10 @@
 //   trainer.run();  // the first collect() publishes the policy and starts the actors; finish() stops them
 //
 // The learner makes at most TrainerConfig::learner_steps_per_env_step learner steps per policy
-// transition received (the actors pace themselves to it with ActorConfig::max_backlog) and
-// reports each one to the trainer (and, at the end, the steps still owed to that ratio), so that its after-step hook (a continual run's distillation
-// updates) and the policy average follow every learner step as in the trainer's own episodes.
+// transition received (the actors pace themselves to it with ActorConfig::max_backlog), and at
+// the end the steps still owed to that ratio. It reports each one to the trainer, so that its
+// after-step hook (a continual run's distillation updates) and the policy average follow every
+// learner step as in the trainer's own episodes.
 // Episodes count when stored. Their success is not in the transitions message, so progress
 // lines have no train-success. A run over actors is not bit-reproducible (the interleaving of
 // learner steps and arriving episodes depends on timing).

@@ -19,8 +19,14 @@ endif()
 
 # The driver end to end with every baseline on two PointReach tasks (a few seconds).
 if(CIDER_BUILD_TESTS AND NOT CMAKE_VERSION VERSION_LESS 3.19)
+  if(TARGET cider_bullet_tasks)
+    set(have_bullet ON)
+  else()
+    set(have_bullet OFF)
+  endif()
   add_test(NAME cider_continual_baselines
            COMMAND ${CMAKE_COMMAND} -DDRIVER=$<TARGET_FILE:cider_continual> -DWORK=${CMAKE_CURRENT_BINARY_DIR}/test-baselines-driver
+                   -DHAVE_BULLET=${have_bullet}
                    -P ${CMAKE_CURRENT_SOURCE_DIR}/test_baselines_driver.cmake)
   set_tests_properties(cider_continual_baselines PROPERTIES TIMEOUT 120)
 endif()

@@ -297,7 +297,13 @@ int main(int argc, char** argv) {
       return 0;
     }
 
-    Suite suite = make_suite(suite_name, num_tasks, order, clearance_mm);
+    json file_config = config_file.empty() ? json::object() : read_json_file(config_file);
+    json operator_section;
+    if (file_config.contains("operator")) {
+      operator_section = file_config["operator"];
+      file_config.erase("operator");
+    }
+    Suite suite = make_suite(suite_name, num_tasks, order, clearance_mm, operator_section, config_file + ": config.operator");
     ContinualConfig cfg;
     cfg.rlpd.target_entropy = suite.info.target_entropy;
     cfg.rlpd.bc_weight = suite.info.bc_weight;
@@ -312,9 +318,8 @@ int main(int argc, char** argv) {
     cfg = method_config(method, cfg);
     const bool offline = is_offline_method(method);
     if (!config_file.empty()) {
-      json j = read_json_file(config_file);
-      baselines = take_baseline_options(j, baselines, config_file);
-      cfg = continual_config_from_json(j, cfg, config_file);
+      baselines = take_baseline_options(file_config, baselines, config_file);
+      cfg = continual_config_from_json(file_config, cfg, config_file);
     }
     if (budget > 0) (offline ? offline_steps(method, baselines) : cfg.trainer.max_env_steps) = budget;
     if (!routing.empty()) cfg.rlpd.routing = GradientRouter::preset(routing);
@@ -328,6 +333,7 @@ int main(int argc, char** argv) {
     json config = to_json(cfg);
     if (method == "ewc") config["ewc"] = ewc_json(baselines);
     if (offline) config["offline"] = offline_json(baselines);
+    if (!suite.info.operator_settings.is_null()) config["operator"] = suite.info.operator_settings;
     if (print_config) {
       std::cout << config.dump(2) << "\n";
       return 0;

@@ -2,6 +2,7 @@
 // Task suites the continual driver can run: owned environments and operators, in a chosen order.
 
 #include "cider/algo/interactive_distillation.hpp"
+#include "cider/detail/config_reader.hpp"
 #include "cider/env/point_reach.hpp"
 
 #include <memory>
@@ -20,6 +21,7 @@ struct SuiteInfo {
   double extra_clearance_mm = 0;  // Bullet suites: added to every fit (cider_bullet::Fit)
   double bc_weight = 0;           // RlpdConfig::bc_weight of both presets (0: the paper's RLPD)
   double distill_ratio = 1;       // ContinualConfig::distill_ratio of both presets (1: the paper's)
+  cider::json operator_settings;  // Bullet suites: the scripted operators' takeover rules (for the report)
 };
 
 // The Bullet suites' behaviour-cloning weight. Without it the single-task policies swing between
@@ -82,10 +84,14 @@ inline std::vector<int> parse_order(const std::string& text, int n) {
 }
 
 // extra_clearance_mm < 0 picks the suite's default; the PointReach suite accepts only the default.
-inline Suite make_suite(const std::string& name, int num_tasks, const std::string& order, double extra_clearance_mm = -1) {
+// `operator_section` (null: the defaults) overrides fields of the Bullet suites' scripted
+// operators (cider_bullet::OperatorConfig::fields); `where` names it in errors.
+inline Suite make_suite(const std::string& name, int num_tasks, const std::string& order, double extra_clearance_mm = -1,
+                        const cider::json& operator_section = nullptr, const std::string& where = "config.operator") {
   Suite s;
   if (name == "point_reach") {
     if (extra_clearance_mm > 0) throw std::invalid_argument("--clearance-mm applies to the Bullet suites only");
+    if (!operator_section.is_null()) throw std::invalid_argument(where + " applies to the Bullet suites only");
     s.info.target_entropy = -1.0;  // 2-D actions
     s.info.quick_budget = 2000;
     for (int k = 0; k < num_tasks; ++k) {
@@ -108,10 +114,14 @@ inline Suite make_suite(const std::string& name, int num_tasks, const std::strin
     fit.extra_clearance = s.info.extra_clearance_mm * 1e-3;
     cider_bullet::TaskEnvConfig ec;
     ec.mode = name == "bullet" ? cider_bullet::ObservationMode::perception : cider_bullet::ObservationMode::depth;
+    cider_bullet::OperatorConfig rules;
+    if (!operator_section.is_null()) cider::detail::read_config(operator_section, where, rules);
+    cider::detail::check_config(rules, where);
+    s.info.operator_settings = cider::detail::write_config(rules);
     std::uint64_t k = 0;
     for (const cider_bullet::TaskSpec& spec : cider_bullet::all_tasks(fit)) {
       auto env = std::make_unique<cider_bullet::TaskEnv>(spec, ec);
-      cider_bullet::OperatorConfig oc;
+      cider_bullet::OperatorConfig oc = rules;
       oc.seed = 200 + k++;
       s.operators.push_back(std::make_unique<cider_bullet::ScriptedOperator>(*env, oc));
       s.names.push_back(env->name());

@@ -126,4 +126,30 @@ file(REMOVE_RECURSE "${WORK}/no-expert-1/experts/01")
 run_fails("a missing expert policy" "no-expert-1/experts/01/manifest.json not found" --method discorl --data "${WORK}/no-expert-1")
 run_fails("--data for an online method" "--data is for the offline methods" --method finetune --data "${WORK}/experts")
 
+# The "operator" section: the Bullet suites' takeover rules, refused on PointReach.
+file(WRITE "${WORK}/operator.json" [[{"operator": {"hand_back_distance": 0.03}}]])
+run_fails("an operator section on PointReach" "operator.json: config.operator applies to the Bullet suites only"
+          --method cider --config "${WORK}/operator.json")
+if(HAVE_BULLET)
+  execute_process(COMMAND "${DRIVER}" run --suite bullet --print-config --config "${WORK}/operator.json"
+                  RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE e)
+  if(NOT rc EQUAL 0)
+    fail("--print-config with an operator section: exit ${rc}\n${e}")
+  endif()
+  string(JSON hand_back GET "${out}" operator hand_back_distance)
+  string(JSON stall GET "${out}" operator stall_steps)
+  if(NOT hand_back EQUAL 0.03 OR NOT stall EQUAL 15)
+    fail("--print-config: operator.hand_back_distance ${hand_back} (0.03 set), stall_steps ${stall} (15 by default)")
+  endif()
+  foreach(bad [[{"stall_steps": 0}]] [[{"handback": 1}]])
+    file(WRITE "${WORK}/bad-operator.json" "{\"operator\": ${bad}}")
+    execute_process(COMMAND "${DRIVER}" run --suite bullet --print-config --config "${WORK}/bad-operator.json"
+                    RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE e)
+    string(FIND "${e}" "bad-operator.json: config.operator" at)
+    if(rc EQUAL 0 OR at EQUAL -1)
+      fail("operator section ${bad}: accepted or an error without the field's path:\n${e}")
+    endif()
+  endforeach()
+endif()
+
 file(REMOVE_RECURSE "${WORK}")

@@ -78,21 +78,6 @@ cider::Vector scripted_action(const TaskEnv& env, double noise, Rng& rng) {
   return a.cwiseMax(-1.f).cwiseMin(1.f);
 }
 
-void OperatorConfig::validate() const {
-  auto fail = [](const char* field, const char* what) {
-    throw std::invalid_argument(std::string("OperatorConfig.") + field + " " + what);
-  };
-  if (!(noise >= 0 && noise <= 1)) fail("noise", "must be in [0, 1]");
-  if (!(demo_noise >= 0 && demo_noise <= 1)) fail("demo_noise", "must be in [0, 1]");
-  if (stall_steps < 1) fail("stall_steps", "must be >= 1");
-  if (!(stall_distance >= 0)) fail("stall_distance", "must be >= 0");
-  if (!(force_limit > 0)) fail("force_limit", "must be > 0");
-  if (!(workspace_margin >= 0)) fail("workspace_margin", "must be >= 0");
-  if (takeover_steps < 1) fail("takeover_steps", "must be >= 1");
-  if (progress_steps < 1) fail("progress_steps", "must be >= 1");
-  if (!(progress_distance >= 0)) fail("progress_distance", "must be >= 0");
-}
-
 ScriptedOperator::ScriptedOperator(const TaskEnv& env, OperatorConfig config)
     : env_(env), cfg_((config.validate(), config)), rng_(config.seed) {}
 
@@ -111,13 +96,14 @@ double goal_distance(const TaskEnv& env) {
   return std::abs(g.along) + g.lateral.norm() + env.spec().lever * g.rotation.norm();
 }
 
-std::string ScriptedOperator::trigger() const {
+std::string ScriptedOperator::trigger(bool near_goal) const {
   const Vec3 p = env_.object_pose().translation();
   const DriveConfig& d = env_.config().drive;
   const Vec3 m = Vec3::Constant(cfg_.workspace_margin);
   if ((p.array() < (d.workspace_lo + m).array()).any() || (p.array() > (d.workspace_hi - m).array()).any())
     return "workspace";
   if (env_.physics().contact_wrench().force.norm() > cfg_.force_limit) return "force";
+  if (near_goal) return {};
   if (static_cast<int>(history_.size()) > cfg_.stall_steps && (history_.back() - history_.front()).norm() < cfg_.stall_distance)
     return "stall";
   if (since_progress_ > cfg_.progress_steps) return "no progress";
@@ -132,15 +118,16 @@ std::optional<cider::Vector> ScriptedOperator::intervene(const cider::Observatio
   history_.push_back(env_.object_pose().translation());
   while (static_cast<int>(history_.size()) > cfg_.stall_steps + 1) history_.pop_front();
   if (cfg_.always) return scripted_action(env_, cfg_.noise, rng_);
+  const double d = goal_distance(env_);
+  const bool near_goal = d < cfg_.hand_back_distance;
   if (remaining_ == 0) {
-    const double d = goal_distance(env_);
     if (d < best_distance_ - cfg_.progress_distance) {
       best_distance_ = d;
       since_progress_ = 0;
     } else {
       ++since_progress_;
     }
-    const std::string why = trigger();
+    const std::string why = trigger(near_goal);
     if (!why.empty()) {
       last_trigger_ = why;
       remaining_ = cfg_.takeover_steps;
@@ -148,6 +135,7 @@ std::optional<cider::Vector> ScriptedOperator::intervene(const cider::Observatio
     }
   }
   if (remaining_ == 0) return std::nullopt;
+  if (near_goal) remaining_ = 1;  // this step, then the policy's turn
   if (--remaining_ == 0) {
     history_.clear();
     best_distance_ = goal_distance(env_);

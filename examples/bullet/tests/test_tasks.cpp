@@ -328,6 +328,65 @@ TEST_CASE("the operator intervenes on a stall, on excess force, without progress
   CHECK(op.takeovers() == 0);
 }
 
+TEST_CASE("the operator hands the last part of the approach back to the policy") {
+  const TaskSpec spec = socket_insertion();
+  TaskEnv env(spec);
+  OperatorConfig near_rules;
+  near_rules.hand_back_distance = 10.0;  // m: every state counts as near the goal
+  ScriptedOperator near_op(env, near_rules);
+  ScriptedOperator op(env);
+
+  // Near the goal a stall and a lack of progress do not trigger.
+  env.set_operator(&near_op);
+  env.reset(1);
+  bool any = false;
+  for (int t = 0; t < 60; ++t) any |= env.step(cider::Vector::Zero(6)).intervened;
+  CHECK_FALSE(any);
+  CHECK(near_op.takeovers() == 0);
+
+  // The force trigger stays; each takeover it starts near the goal lasts one step, where the
+  // default operator keeps control for takeover_steps.
+  cider::Vector down = cider::Vector::Zero(6);
+  down[2] = -1;
+  for (ScriptedOperator* o : {&near_op, &op}) {
+    env.set_operator(o);
+    env.reset(2);
+    int intervened = 0;
+    for (int t = 0; t < 100; ++t) intervened += env.step(down).intervened;
+    CAPTURE(intervened);
+    REQUIRE(o->takeovers() >= 1);
+    CHECK(o->last_trigger() == "force");
+    if (o == &near_op) CHECK(intervened == o->takeovers());
+    else CHECK(intervened > o->takeovers());
+  }
+
+  // A takeover started far from the goal ends once the held object is within the distance.
+  env.set_operator(nullptr);
+  env.reset(3);
+  const double start = goal_distance(env);
+  OperatorConfig handing_back;
+  handing_back.hand_back_distance = start - 0.01;
+  handing_back.stall_steps = 2;
+  handing_back.takeover_steps = 1000;  // only the hand-back ends it
+  ScriptedOperator hand_op(env, handing_back);
+  env.set_operator(&hand_op);
+  env.reset(3);
+  for (int t = 0; t < 60 && !env.step(cider::Vector::Zero(6)).intervened;) ++t;
+  REQUIRE(hand_op.takeovers() == 1);
+  bool handed_back = false;
+  for (int t = 0; t < 150 && !handed_back; ++t) {
+    const bool near = goal_distance(env) < handing_back.hand_back_distance;
+    const bool intervened = env.step(cider::Vector::Zero(6)).intervened;
+    if (near) {
+      CHECK(intervened);  // the operator's step inside the distance ...
+      handed_back = !env.step(cider::Vector::Zero(6)).intervened;  // ... and then the policy's
+    }
+  }
+  CHECK(handed_back);
+  CHECK(hand_op.takeovers() == 1);
+  env.set_operator(nullptr);
+}
+
 TEST_CASE("tasks conflict: alike start observations, different operator actions") {
   const std::vector<TaskSpec> tasks = all_tasks();
   const int n = static_cast<int>(tasks.size()), seeds = 20, horizon = 30;

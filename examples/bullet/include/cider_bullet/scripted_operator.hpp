@@ -8,6 +8,7 @@
 #include "cider_bullet/task_env.hpp"
 
 #include <cider/core/env.hpp>
+#include <cider/detail/config_fields.hpp>
 
 #include <deque>
 #include <optional>
@@ -41,8 +42,29 @@ struct OperatorConfig {
   int progress_steps = 30;        // no progress: the policy has not brought the held object ...
   double progress_distance = 0.005;  // ... this much closer to the goal (m, see goal_distance) in progress_steps
   int takeover_steps = 20;        // a triggered intervention lasts this many steps
+  // m of goal_distance: nearer the goal than this, a stall or a lack of progress does not trigger
+  // and a takeover hands control back after its step there, so the policy does the fit itself
+  // (the force and workspace triggers stay). 0: the operator steps in anywhere.
+  double hand_back_distance = 0.0;
   std::uint64_t seed = 0;         // for the action noise
-  void validate() const;          // throws std::invalid_argument naming the field
+
+  // The takeover rules a run's configuration may set ("operator" section of the driver's JSON);
+  // `always` and `seed` belong to whoever owns the operator.
+  template <class Self, class Visit>
+  static void fields(Self& c, Visit& v) {
+    using cider::detail::Range;
+    v.number("noise", c.noise, Range::closed(0, 1));
+    v.number("demo_noise", c.demo_noise, Range::closed(0, 1));
+    v.number("stall_steps", c.stall_steps, Range::closed(1, cider::detail::kMaxSteps));
+    v.number("stall_distance", c.stall_distance, Range::closed(0, 10));
+    v.number("force_limit", c.force_limit, Range::left_open(0, 1e6));
+    v.number("workspace_margin", c.workspace_margin, Range::closed(0, 10));
+    v.number("progress_steps", c.progress_steps, Range::closed(1, cider::detail::kMaxSteps));
+    v.number("progress_distance", c.progress_distance, Range::closed(0, 10));
+    v.number("takeover_steps", c.takeover_steps, Range::closed(1, cider::detail::kMaxSteps));
+    v.number("hand_back_distance", c.hand_back_distance, Range::closed(0, 10));
+  }
+  void validate() const { cider::detail::check_config(*this, "OperatorConfig"); }  // throws std::invalid_argument naming the field
 };
 
 // How far the held object is from its goal, m: remaining distance along the axis, lateral offset,
@@ -50,7 +72,8 @@ struct OperatorConfig {
 double goal_distance(const TaskEnv& env);
 
 // cider::Operator for a TaskEnv: intervenes when the policy stalls, makes no progress towards the
-// goal, exceeds the force limit or leaves the workspace, then keeps control for takeover_steps.
+// goal, exceeds the force limit or leaves the workspace, then keeps control for takeover_steps
+// (or until it has the held object within hand_back_distance of the goal).
 // The env must outlive it.
 class ScriptedOperator : public cider::Operator {
  public:
@@ -64,7 +87,7 @@ class ScriptedOperator : public cider::Operator {
   const std::string& last_trigger() const { return last_trigger_; }
 
  private:
-  std::string trigger() const;
+  std::string trigger(bool near_goal) const;
 
   const TaskEnv& env_;
   OperatorConfig cfg_;

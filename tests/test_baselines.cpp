@@ -637,6 +637,10 @@ TEST_CASE("online and offline stage results make reports of one form: S, wall ti
   CHECK(on.stages[0].interventions == 7);
   CHECK(on.stages[0].eval_episodes == 40 + 1 * 2 * 10);
   CHECK(on.stages[0].wall_time_s == 2.5);
+  CHECK(on.stages[0].handed_over_at == -1);
+  online.training.best_at = 0;
+  online.training.restored_best = true;  // the stage handed over its first evaluation's parameters
+  CHECK(make_run_report("cider", json::object(), 1, names, {online}, 2, 10, 1000.0).stages[0].handed_over_at == 0);
 
   std::vector<OfflineStageResult> offline(2);
   offline[0].task = "a";

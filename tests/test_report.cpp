@@ -164,6 +164,14 @@ TEST_CASE("run report: JSON round trip and derived metrics") {
   CHECK(back.stages[2].teacher_kl == std::vector<double>{0.01, 0.02});
   CHECK(back.reference_curves.size() == 3);
   CHECK(to_json(back) == j);
+  CHECK(j.at("stages")[1].count("handed_over_at") == 0);  // each stage kept its last parameters
+
+  RunReport restored = make_run("CIDER", 3, 2);
+  restored.stages[1].handed_over_at = 1000;
+  const json rj = to_json(restored);
+  CHECK(rj.at("stages")[1].at("handed_over_at") == 1000);
+  CHECK(run_report_from_json(rj).stages[1].handed_over_at == 1000);
+  CHECK(run_report_from_json(rj).stages[2].handed_over_at == -1);
 
   // A run in progress: two of three stages, no final average yet.
   RunReport partial = make_run("CIDER", 3, 2);
@@ -199,6 +207,16 @@ TEST_CASE("run report: write_report writes report.json and three pictures") {
   CHECK(contains(curves, ">Single-task (from scratch)<"));
   const RunReport back = read_report(dir.path / "run");
   CHECK(to_json(back) == to_json(r));
+  CHECK_FALSE(contains(curves, "handed over"));
+
+  // A stage that handed over an earlier evaluation's parameters rings that point of its curve.
+  RunReport restored = make_run("CIDER", 3, 2);
+  restored.stages[1].handed_over_at = 1000;
+  const std::string ringed = learning_curves_svg(restored);
+  CHECK(contains(ringed, "(ringed: handed over)"));
+  CHECK(contains(ringed, "r=\"7\" fill=\"none\""));
+  restored.reference_curves.clear();  // one chart of all stages
+  CHECK(contains(learning_curves_svg(restored), ">Stage 2: Toothbrush Hanging (ringed: handed over)<"));
 }
 
 TEST_CASE("run report: bad input names the field") {

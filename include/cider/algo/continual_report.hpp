@@ -49,6 +49,7 @@ inline RunReport make_run_report(const std::string& method, const json& config, 
     rec.interventions = s.training.interventions;
     rec.eval_episodes = s.training.eval_episodes;
     rec.teacher_kl = s.teacher_kl;
+    if (s.training.restored_best) rec.handed_over_at = s.training.best_at;
     return rec;
   });
 }

@@ -48,6 +48,9 @@ struct StageRecord {
   // Per earlier task: mean KL(policy || teacher) on its archived states at the stage's end, for
   // methods that distil from a frozen teacher (empty otherwise).
   std::vector<double> teacher_kl;
+  // Env steps of the periodic evaluation whose parameters the stage handed over instead of its
+  // last ones (TrainerConfig::restore_best); -1: its last parameters.
+  std::int64_t handed_over_at = -1;
 };
 
 // One run of one method on one task sequence.
@@ -176,6 +179,7 @@ inline json to_json(const RunReport& r) {
                       {"wall_time_s", s.wall_time_s}, {"env_steps", s.env_steps}, {"interventions", s.interventions},
                       {"evaluation_episodes", s.eval_episodes}});
     if (!s.teacher_kl.empty()) stages.back()["teacher_kl"] = s.teacher_kl;
+    if (s.handed_over_at >= 0) stages.back()["handed_over_at"] = s.handed_over_at;
     totals["wall_time_s"] = totals["wall_time_s"].get<double>() + s.wall_time_s;
     totals["env_steps"] = totals["env_steps"].get<std::int64_t>() + s.env_steps;
     totals["interventions"] = totals["interventions"].get<std::int64_t>() + s.interventions;
@@ -290,6 +294,7 @@ inline RunReport run_report_from_json(const json& j, const std::string& where = 
     rec.interventions = json_get<std::int64_t>(s, "interventions", at);
     rec.eval_episodes = json_get<std::int64_t>(s, "evaluation_episodes", at);
     if (s.contains("teacher_kl")) rec.teacher_kl = json_get<std::vector<double>>(s, "teacher_kl", at);
+    if (s.contains("handed_over_at")) rec.handed_over_at = json_get<std::int64_t>(s, "handed_over_at", at);
     r.stages.push_back(std::move(rec));
   }
   if (j.contains("reference_curves")) {

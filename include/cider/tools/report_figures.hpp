@@ -38,8 +38,13 @@ inline std::string stage_average_svg(const RunReport& r) {
 inline std::string learning_curves_svg(const RunReport& r) {
   const std::string x_label = "Environment steps in the stage";
   const auto stage_series = [&](std::size_t k, const std::string& name) {
-    const LearningCurve& c = r.stages[k].curve;
-    return svg::Series{name, c.steps, c.success, {}, int(k), false};
+    const StageRecord& s = r.stages[k];
+    svg::Series series{name, s.curve.steps, s.curve.success, {}, int(k), false};
+    if (s.handed_over_at >= 0) {
+      series.ring_x = double(s.handed_over_at);
+      series.name += " (ringed: handed over)";
+    }
+    return series;
   };
   if (r.reference_curves.empty()) {
     std::vector<svg::Series> series;

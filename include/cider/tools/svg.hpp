@@ -104,6 +104,7 @@ struct Series {
   std::vector<double> x, y, y_std;
   int colour = -1;
   bool dashed = false;
+  double ring_x = std::numeric_limits<double>::quiet_NaN();  // the point at this x is ringed (NaN: none)
 };
 
 struct ChartOptions {
@@ -453,6 +454,10 @@ inline std::string line_chart(const std::vector<Series>& series, const ChartOpti
             " stroke-linejoin=\"round\"/>");
       if (markers)
         for (std::size_t j = b; j < e; ++j) c.raw(marker(s, X(sr.x[j]), f.y(sr.y[j]), colour));
+      for (std::size_t j = b; j < e; ++j)
+        if (sr.x[j] == sr.ring_x)
+          c.raw("<circle cx=\"" + num(X(sr.x[j])) + "\" cy=\"" + num(f.y(sr.y[j])) + "\" r=\"7\" fill=\"none\" stroke=\"" + colour +
+                "\" stroke-width=\"2\"/>");
       b = e;
     }
   }

@@ -1,0 +1,45 @@
+#!/usr/bin/env python3
+"""The chip-tray stage table of docs/results.md ("The chip-tray stage from one state") from the kept reports.
+
+Usage: stage6_table.py [docs/data]
+Every row is the sixth stage of a CIDER run on the paper preset (no early stop, the best
+evaluation handed over), run from the state its seed's paper-best-sS run had after stage 5, with
+one change. Per row: the stage's evaluations (20 episodes every 1000 env steps, without the one
+at step 0): their mean, the first >= 90%, the lowest after it and how many after it fell below
+80%; the chip tray's S after the stage, the five earlier tasks' S, the largest drift from the
+teacher on the earlier archives and the final average.
+"""
+import json, os, statistics as st, sys
+B = sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.path.dirname(__file__), '..', 'docs', 'data')
+VARIANTS = [('none (the run itself)', 'paper-best', 'best.json'),
+            ('`entropy_backup: false` in stage 6', 'stage6-noent', 'best_noent.json'),
+            ('operator hands back within 30 mm', 'stage6-op', 'best_op.json'),
+            ('no distillation in stage 6', 'stage6-ratio0', 'best.json --ratio 0')]
+def stats(d):
+    f = os.path.join(B, 'bullet-paper', d, 'report.json')
+    if not os.path.isfile(f): return None
+    r = json.load(open(f))
+    if len(r['stages']) < 6: return None
+    s = r['stages'][5]
+    c, x = s['learning_curve']['success'][1:], s['learning_curve']['env_steps'][1:]
+    first = next((i for i, v in enumerate(c) if v >= 0.9), None)
+    after = c[first + 1:] if first is not None else []
+    m = r['success_matrix']['mean']
+    return dict(mean=100 * st.mean(c), first='%.0f' % x[first] if first is not None else '-',
+                low='%.0f' % (100 * min(after)) if after else '-', below='%d of %d' % (sum(v < 0.8 for v in after), len(after)),
+                nbelow=sum(v < 0.8 for v in after), nafter=len(after), tray=100 * m[5][5],
+                earlier=' / '.join('%.0f' % (100 * m[i][5]) for i in range(5)), kl=max(s.get('teacher_kl', [float('nan')])),
+                final=100 * r['final_average'])
+print('| change in stage 6 (`--config`) | seed | evaluations: mean | first >= 90% at | lowest after it | below 80% after it | chip tray S | earlier five S | max drift (nats) | final average |')
+print('|---|---|---|---|---|---|---|---|---|---|')
+for name, prefix, config in VARIANTS:
+    got = []
+    for seed in range(1, 6):
+        r = stats('%s-s%d' % (prefix, seed))
+        if not r: continue
+        got.append(r)
+        print('| %s (`%s`) | %d | %.1f | %s | %s | %s | %.0f | %s | %.2f | %.1f |' % (name, config, seed, r['mean'], r['first'], r['low'],
+              r['below'], r['tray'], r['earlier'], r['kl'], r['final']))
+    if len(got) > 1:
+        print('| **%s, seeds together** | | **%.1f** | | | %d of %d | %.1f | | | %.1f |' % (name, st.mean(g['mean'] for g in got),
+              sum(g['nbelow'] for g in got), sum(g['nafter'] for g in got), st.mean(g['tray'] for g in got), st.mean(g['final'] for g in got)))

@@ -35,6 +35,7 @@ rows('CIDER, paper preset', '--method cider --preset paper', ['bullet-paper/pape
 rows('CIDER, paper preset, no early stop', '--method cider --preset paper --config nostop.json', ['bullet-paper/paper-nostop-s%d' % s for s in range(1, 6)])
 rows('CIDER, paper preset, no early stop, Polyak average 0.001', '--method cider --preset paper --config avg.json', ['bullet-paper/paper-avg-s%d' % s for s in range(1, 6)])
 rows('CIDER, paper preset, no early stop, best evaluation handed over', '--method cider --preset paper --config best.json', ['bullet-paper/paper-best-s%d' % s for s in range(1, 6)])
+rows('CIDER, paper preset, no early stop, best evaluation handed over, no entropy term in the backup', '--method cider --preset paper --config best_noent.json', ['bullet-paper/paper-noent-s%d' % s for s in range(1, 6)])
 rows('Finetune, paper preset', '--method finetune --preset paper', ['bullet-paper/paper-finetune-s%d' % s for s in range(1, 6)])
 rows('Finetune + Replay, paper preset', '--method replay --preset paper', ['bullet-paper/paper-replay-s%d' % s for s in range(1, 6)])
 rows('CIDER, quick preset (the previous section\'s n = 0.25 row)', '--method cider --preset quick', ['bullet-part2/ratio4-s%d' % s for s in range(1, 6)], False)

@@ -10,6 +10,7 @@ at step 0): their mean, the first >= 90%, the lowest after it and how many after
 teacher on the earlier archives and the final average.
 """
 import json, os, statistics as st, sys
+from curve_stats import holds
 B = sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.path.dirname(__file__), '..', 'docs', 'data')
 VARIANTS = [('none (the run itself)', 'paper-best', 'best.json'),
             ('`entropy_backup: false` in stage 6', 'stage6-noent', 'best_noent.json'),
@@ -21,13 +22,11 @@ def stats(d):
     r = json.load(open(f))
     if len(r['stages']) < 6: return None
     s = r['stages'][5]
-    c, x = s['learning_curve']['success'][1:], s['learning_curve']['env_steps'][1:]
-    first = next((i for i, v in enumerate(c) if v >= 0.9), None)
-    after = c[first + 1:] if first is not None else []
+    h = holds(s)
     m = r['success_matrix']['mean']
-    return dict(mean=100 * st.mean(c), first='%.0f' % x[first] if first is not None else '-',
-                low='%.0f' % (100 * min(after)) if after else '-', below='%d of %d' % (sum(v < 0.8 for v in after), len(after)),
-                nbelow=sum(v < 0.8 for v in after), nafter=len(after), tray=100 * m[5][5],
+    return dict(mean=h['mean'], first='%.0f' % h['first'] if h['first'] is not None else '-',
+                low='%.0f' % h['low'] if h['low'] is not None else '-', below='%d of %d' % (h['nbelow'], h['nafter']),
+                nbelow=h['nbelow'], nafter=h['nafter'], tray=100 * m[5][5],
                 earlier=' / '.join('%.0f' % (100 * m[i][5]) for i in range(5)), kl=max(s.get('teacher_kl', [float('nan')])),
                 final=100 * r['final_average'])
 print('| change in stage 6 (`--config`) | seed | evaluations: mean | first >= 90% at | lowest after it | below 80% after it | chip tray S | earlier five S | max drift (nats) | final average |')

@@ -199,6 +199,25 @@ TEST_CASE("TD target and critic loss equal the hand computation with constant cr
     CHECK(y2(0, i) == doctest::Approx(b.reward(0, i) + 0.9 * b.not_terminated(0, i) * (0.3 - m2.alpha() * logp(0, i))));
 }
 
+TEST_CASE("a step's stats report its TD targets' mean and the part the entropy backup adds to it") {
+  const ObservationSpec spec{3, {}};
+  RlpdConfig off = tiny_config();
+  off.critic_actor_ratio = 1;  // the one critic update of a step sees the initial parameters in both learners
+  off.entropy_backup = false;
+  RlpdConfig on = off;
+  on.entropy_backup = true;
+  ReplayBuffer buf(spec, 2, 32);
+  std::mt19937_64 rng(5);
+  fill_buffer<double>(buf, 16, rng);
+  Rlpd<double> without(spec, 2, off, 9), with(spec, 2, on, 9);
+  const RlpdStats a = without.step(buf, buf), b = with.step(buf, buf);
+  CHECK(a.target_entropy_term == 0);
+  CHECK(b.target_entropy_term != 0);
+  // Same batch, same a' and same target critics: the targets differ by exactly the entropy term.
+  CHECK(b.target_mean - a.target_mean == doctest::Approx(b.target_entropy_term).epsilon(1e-9));
+  CHECK(a.target_mean != 0);
+}
+
 TEST_CASE("actor loss is alpha * mean(log pi) - min Q, and the temperature moves against the entropy gap") {
   const ObservationSpec spec{3, {}};
   Rlpd<double> learner(spec, 2, tiny_config(), 8);

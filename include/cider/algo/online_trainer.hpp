@@ -457,7 +457,9 @@ class OnlineTrainer {
     p.metrics.insert(p.metrics.end(), {{"Q", state_.last_stats.q_mean},
                                        {"critic", state_.last_stats.critic_loss},
                                        {"alpha", state_.last_stats.temperature},
-                                       {"H", state_.last_stats.entropy}});
+                                       {"H", state_.last_stats.entropy},
+                                       {"y", state_.last_stats.target_mean},
+                                       {"y-entropy", state_.last_stats.target_entropy_term}});
     if (extra_metrics_) extra_metrics_(p.metrics);
     p.metrics.push_back({"interventions", double(state_.interventions)});
     p.elapsed_seconds = state_.wall_seconds;

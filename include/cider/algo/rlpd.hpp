@@ -67,6 +67,10 @@ struct RlpdStats {
   double temperature = 0;
   double entropy = 0;
   double q_mean = 0;
+  // Of the last critic update's TD targets y: their mean, and the mean of the part the entropy term
+  // adds, -gamma (1 - terminated) alpha log pi(a'|s') (0 with entropy_backup off).
+  double target_mean = 0;
+  double target_entropy_term = 0;
 };
 
 template <class T>
@@ -94,6 +98,8 @@ class Rlpd {
     }
     actor_and_temperature_update(batch_, stats);
     stats.temperature = double(model_.alpha());
+    stats.target_mean = last_target_mean_;
+    stats.target_entropy_term = last_target_entropy_term_;
     return stats;
   }
 
@@ -110,6 +116,9 @@ class Rlpd {
     target_ = (b.reward.array() +
                T(config_.gamma) * b.not_terminated.array() * (q_next.array() - backup * next.log_prob.value().array()))
                   .matrix();
+    last_target_mean_ = double(target_.mean());
+    last_target_entropy_term_ = -double(config_.gamma) * double(backup) *
+                                double((b.not_terminated.array() * next.log_prob.value().array()).mean());
     return target_;
   }
 
@@ -245,6 +254,7 @@ class Rlpd {
   std::vector<Var<T>> image_vars_;
   RoutingReport report_;
   double last_q_mean_ = 0;
+  double last_target_mean_ = 0, last_target_entropy_term_ = 0;
   std::function<void(ParamStore<T>&)> actor_gradient_hook_;
 };
 

@@ -3,8 +3,9 @@
 
 Usage: stage6_table.py [docs/data]
 Every row is the sixth stage of a CIDER run on the paper preset (no early stop, the best
-evaluation handed over), run from the state its seed's paper-best-sS run had after stage 5, with
-one change. Per row: the stage's evaluations (20 episodes every 1000 env steps, without the one
+evaluation handed over), run from the state its seed's paper-best-sS run had after stage 5 with
+one change; the last two variants from the state of its paper-noent-sS run (no entropy term in
+the backup) instead. Per row: the stage's evaluations (20 episodes every 1000 env steps, without the one
 at step 0): their mean, the first >= 90%, the lowest after it and how many after it fell below
 80%; the chip tray's S after the stage, the five earlier tasks' S, the largest drift from the
 teacher on the earlier archives and the final average.
@@ -15,7 +16,9 @@ B = sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.path.dirname(__file__)
 VARIANTS = [('none (the run itself)', 'paper-best', 'best.json'),
             ('`entropy_backup: false` in stage 6', 'stage6-noent', 'best_noent.json'),
             ('operator hands back within 30 mm', 'stage6-op', 'best_op.json'),
-            ('no distillation in stage 6', 'stage6-ratio0', 'best.json --ratio 0')]
+            ('no distillation in stage 6', 'stage6-ratio0', 'best.json --ratio 0'),
+            ('no entropy term in any stage (the run itself)', 'paper-noent', 'best_noent.json'),
+            ('no entropy term in stages 1-5, the term in stage 6', 'stage6-term', 'best.json')]
 def stats(d):
     f = os.path.join(B, 'bullet-paper', d, 'report.json')
     if not os.path.isfile(f): return None

@@ -41,6 +41,7 @@ rows('Finetune + Replay, paper preset', '--method replay --preset paper', ['bull
 rows('CIDER, quick preset (the previous section\'s n = 0.25 row)', '--method cider --preset quick', ['bullet-part2/ratio4-s%d' % s for s in range(1, 6)], False)
 rows('CIDER, quick preset, no early stop', '--method cider --preset quick --config nostop.json', ['bullet-paper/quick-nostop-s%d' % s for s in range(1, 6)])
 rows('CIDER, quick preset, no entropy term in the backup', '--method cider --preset quick --config noent.json', ['bullet-paper/quick-noent-s%d' % s for s in range(1, 6)])
+rows('CIDER, quick preset, target entropy -5', '--method cider --preset quick --config tent5.json', ['bullet-paper/quick-tent5-s%d' % s for s in range(1, 6)])
 rows('CIDER, quick preset, evaluation every 1000 steps', '--method cider --preset quick --config eval1000.json', ['bullet-paper/quick-eval1000-s%d' % s for s in range(1, 6)])
 rows('Finetune, quick preset', '--method finetune --preset quick', ['bullet-bc/finetune-s1', 'bullet-part2/finetune-s2', 'bullet-part2/finetune-s3', 'bullet-part2/finetune-s4', 'bullet-part2/finetune-s5'], False)
 rows('Finetune + Replay, quick preset', '--method replay --preset quick', ['bullet-bc/replay-s1', 'bullet-part2/replay-s2', 'bullet-part2/replay-s3', 'bullet-part2/replay-s4', 'bullet-part2/replay-s5'], False)

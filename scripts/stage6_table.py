@@ -18,7 +18,8 @@ VARIANTS = [('none (the run itself)', 'paper-best', 'best.json'),
             ('operator hands back within 30 mm', 'stage6-op', 'best_op.json'),
             ('no distillation in stage 6', 'stage6-ratio0', 'best.json --ratio 0'),
             ('no entropy term in any stage (the run itself)', 'paper-noent', 'best_noent.json'),
-            ('no entropy term in stages 1-5, the term in stage 6', 'stage6-term', 'best.json')]
+            ('no entropy term in stages 1-5, the term in stage 6', 'stage6-term', 'best.json'),
+            ('no entropy term in any stage, target entropy -5 in stage 6', 'stage6-tent5', 'best_noent_tent5.json')]
 def stats(d):
     f = os.path.join(B, 'bullet-paper', d, 'report.json')
     if not os.path.isfile(f): return None

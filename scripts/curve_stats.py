@@ -1,5 +1,14 @@
-"""Shared by the table scripts: how a stage's periodic evaluations behave once the policy is good."""
-import statistics as st
+"""Shared by the table scripts: a kept whole run's report, and how a stage's periodic evaluations
+behave once the policy is good."""
+import json, os, statistics as st
+
+
+def whole_run(base, run):
+    """The report of docs/data/bullet-paper/<run> if it is kept and has all six stages, else None."""
+    f = os.path.join(base, 'bullet-paper', run, 'report.json')
+    if not os.path.isfile(f): return None
+    r = json.load(open(f))
+    return r if len(r['stages']) >= 6 else None
 
 
 def holds(stage):

@@ -10,8 +10,8 @@ at step 0): their mean, the first >= 90%, the lowest after it and how many after
 80%; the chip tray's S after the stage, the five earlier tasks' S, the largest drift from the
 teacher on the earlier archives and the final average.
 """
-import json, os, statistics as st, sys
-from curve_stats import holds
+import os, statistics as st, sys
+from curve_stats import holds, whole_run
 B = sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.path.dirname(__file__), '..', 'docs', 'data')
 VARIANTS = [('none (the run itself)', 'paper-best', 'best.json'),
             ('`entropy_backup: false` in stage 6', 'stage6-noent', 'best_noent.json'),
@@ -21,10 +21,8 @@ VARIANTS = [('none (the run itself)', 'paper-best', 'best.json'),
             ('no entropy term in stages 1-5, the term in stage 6', 'stage6-term', 'best.json'),
             ('no entropy term in any stage, target entropy -5 in stage 6', 'stage6-tent5', 'best_noent_tent5.json')]
 def stats(d):
-    f = os.path.join(B, 'bullet-paper', d, 'report.json')
-    if not os.path.isfile(f): return None
-    r = json.load(open(f))
-    if len(r['stages']) < 6: return None
+    r = whole_run(B, d)
+    if not r: return None
     s = r['stages'][5]
     h = holds(s)
     m = r['success_matrix']['mean']

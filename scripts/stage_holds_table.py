@@ -6,8 +6,8 @@ Cell per stage k: b/n = of the n periodic evaluations after the first >= 90% (20
 1000 env steps), b fell below 80% (the issue's part-1 criterion is b = 0), then the task's S right
 after its stage (5 x 20 episodes). Last columns: the six stages together, and the final average.
 """
-import json, os, sys
-from curve_stats import holds
+import os, sys
+from curve_stats import holds, whole_run
 B = sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.path.dirname(__file__), '..', 'docs', 'data')
 RUNS = [('no early stop', 'paper-nostop', 'nostop.json'),
         ('best evaluation handed over', 'paper-best', 'best.json'),
@@ -18,10 +18,8 @@ print('|---' * 10 + '|')
 for name, prefix, config in RUNS:
     tb, tn = [0] * 6, [0] * 6
     for seed in range(1, 6):
-        f = os.path.join(B, 'bullet-paper', '%s-s%d' % (prefix, seed), 'report.json')
-        if not os.path.isfile(f): continue
-        r = json.load(open(f))
-        if len(r['stages']) < 6: continue
+        r = whole_run(B, '%s-s%d' % (prefix, seed))
+        if not r: continue
         m, cells, b, n = r['success_matrix']['mean'], [], 0, 0
         for k, s in enumerate(r['stages']):
             h = holds(s)

@@ -354,6 +354,10 @@ TEST_CASE("RLPD config: JSON round trip, paper defaults, unknown fields rejected
   CHECK(back.gamma == 0.9);
   CHECK(back.model.actor_trunk.hidden == std::vector<int>{32, 16});
   CHECK(back.routing == GradientRouter::preset("frozen"));
+  const RlpdConfig partial = rlpd_config_from_json(json{{"routing", {{"distill", {"actor"}}}}});
+  CHECK(partial.routing == GradientRouter::preset("frozen"));  // only the distill row changed
+  CHECK_THROWS_WITH_AS(rlpd_config_from_json(json{{"routing", {{"distill", "actor"}}}}), doctest::Contains("rlpd.routing"),
+                       std::invalid_argument);
   CHECK(to_json(rlpd_config_from_json(to_json(d))) == to_json(d));
   CHECK_THROWS_WITH_AS(rlpd_config_from_json(json{{"gama", 0.9}}), doctest::Contains("unknown field 'gama'"), std::runtime_error);
   CHECK_THROWS_WITH_AS(rlpd_config_from_json(json{{"gamma", "high"}}), doctest::Contains("gamma"), std::runtime_error);

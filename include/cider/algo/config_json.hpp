@@ -25,9 +25,18 @@ inline void config_value_from_json(const json& j, Activation& out, const std::st
 }
 inline json config_value_to_json(Activation a) { return to_string(a); }
 
+// A preset name replaces the whole table; an object replaces only the streams it names, like every
+// other config section ({"distill": ["actor"]} keeps the critic, actor and temperature rows).
 inline void config_value_from_json(const json& j, GradientRouter& out, const std::string& path) {
   try {
-    out = router_from_json(j);
+    if (j.is_string()) {
+      out = router_from_json(j);
+      return;
+    }
+    const GradientRouter given = router_from_json(j);
+    GradientRouter::Table table = out.table();
+    for (const auto& [stream, groups] : given.table()) table[stream] = groups;
+    out = GradientRouter(std::move(table));
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument(path + ": " + e.what());
   }

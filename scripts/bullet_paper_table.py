@@ -36,6 +36,7 @@ rows('CIDER, paper preset, no early stop', '--method cider --preset paper --conf
 rows('CIDER, paper preset, no early stop, Polyak average 0.001', '--method cider --preset paper --config avg.json', ['bullet-paper/paper-avg-s%d' % s for s in range(1, 6)])
 rows('CIDER, paper preset, no early stop, best evaluation handed over', '--method cider --preset paper --config best.json', ['bullet-paper/paper-best-s%d' % s for s in range(1, 6)])
 rows('CIDER, paper preset, no early stop, best evaluation handed over, no entropy term in the backup', '--method cider --preset paper --config best_noent.json', ['bullet-paper/paper-noent-s%d' % s for s in range(1, 6)])
+rows('CIDER, paper preset, no early stop, best evaluation handed over, no entropy term in the backup, the paper\'s 1 distillation update per RL update', '--method cider --preset paper --config best_noent.json --ratio 1', ['bullet-paper/paper-noent-r1-s%d' % s for s in range(1, 6)])
 rows('Finetune, paper preset', '--method finetune --preset paper', ['bullet-paper/paper-finetune-s%d' % s for s in range(1, 6)])
 rows('Finetune + Replay, paper preset', '--method replay --preset paper', ['bullet-paper/paper-replay-s%d' % s for s in range(1, 6)])
 rows('CIDER, quick preset (the previous section\'s n = 0.25 row)', '--method cider --preset quick', ['bullet-part2/ratio4-s%d' % s for s in range(1, 6)], False)

@@ -11,7 +11,8 @@ from curve_stats import holds, whole_run
 B = sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.path.dirname(__file__), '..', 'docs', 'data')
 RUNS = [('no early stop', 'paper-nostop', 'nostop.json'),
         ('best evaluation handed over', 'paper-best', 'best.json'),
-        ('the same, no entropy term in the backup', 'paper-noent', 'best_noent.json')]
+        ('the same, no entropy term in the backup', 'paper-noent', 'best_noent.json'),
+        ('the same at 1 distillation update per RL update', 'paper-noent-r1', 'best_noent.json --ratio 1')]
 tasks = ['socket', 'toothbrush', 'phone box', 'connector', 'safety hook', 'chip tray']
 print('| run (`--config`) | seed | ' + ' | '.join(tasks) + ' | all stages | final average |')
 print('|---' * 10 + '|')

@@ -11,11 +11,22 @@ def whole_run(base, run):
     return r if len(r['stages']) >= 6 else None
 
 
+def first_good(stage):
+    """Of a report's stage: its evaluations without the one at step 0, and the index of the first >= 90% (or None)."""
+    c = stage['learning_curve']['success'][1:]
+    return c, next((i for i, v in enumerate(c) if v >= 0.9), None)
+
+
+def after_first_good(stage):
+    """The evaluations after the stage's first >= 90% (none if it never got there)."""
+    c, first = first_good(stage)
+    return c[first + 1:] if first is not None else []
+
+
 def holds(stage):
     """Of a report's stage: its evaluations without the one at step 0 (mean, %), the env steps of the
     first >= 90%, the lowest later one (%) and how many later ones fell below 80%, of how many."""
-    c, x = stage['learning_curve']['success'][1:], stage['learning_curve']['env_steps'][1:]
-    first = next((i for i, v in enumerate(c) if v >= 0.9), None)
-    after = c[first + 1:] if first is not None else []
+    (c, first), x = first_good(stage), stage['learning_curve']['env_steps'][1:]
+    after = after_first_good(stage)
     return dict(mean=100 * st.mean(c) if c else float('nan'), first=x[first] if first is not None else None,
                 low=100 * min(after) if after else None, nbelow=sum(v < 0.8 for v in after), nafter=len(after))

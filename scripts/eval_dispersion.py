@@ -11,16 +11,11 @@ its p-value from 2,000 simulated runs of as many binomial evaluations), and how 
 fell below 80% against how many a fixed policy would give (n P(Binomial(20, p) < 16)).
 """
 import json, math, os, random, statistics as st, sys
+from curve_stats import after_first_good
 
 EPISODES = 20
-PREFIXES = ['paper-nostop', 'paper-noent', 'paper-avg', 'paper-avg6', 'stage6-noent', 'stage6-ratio0', 'stage6-r0', 'stage6-r1', 'stage6-r2', 'stage6-frozen', 'stage6-avg', 'stage6-mse',
+PREFIXES = ['paper-nostop', 'paper-noent', 'paper-noent-r1', 'paper-avg', 'paper-avg6', 'stage6-noent', 'stage6-ratio0', 'stage6-r0', 'stage6-r1', 'stage6-r2', 'stage6-frozen', 'stage6-avg', 'stage6-mse',
             'tray-paper-base', 'tray-paper-avg']
-
-
-def after_first_good(stage):
-    c = stage['learning_curve']['success'][1:]
-    first = next((i for i, v in enumerate(c) if v >= 0.9), None)
-    return c[first + 1:] if first is not None else []
 
 
 def p_below(p, k=16):

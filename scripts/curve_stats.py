@@ -3,12 +3,16 @@ behave once the policy is good."""
 import json, os, statistics as st
 
 
-def whole_run(base, run):
-    """The report of docs/data/bullet-paper/<run> if it is kept and has all six stages, else None."""
+def report(base, run):
+    """The report of docs/data/bullet-paper/<run> if it is kept, else None."""
     f = os.path.join(base, 'bullet-paper', run, 'report.json')
-    if not os.path.isfile(f): return None
-    r = json.load(open(f))
-    return r if len(r['stages']) >= 6 else None
+    return json.load(open(f)) if os.path.isfile(f) else None
+
+
+def whole_run(base, run):
+    """The same if the run has all six stages, else None."""
+    r = report(base, run)
+    return r if r and len(r['stages']) >= 6 else None
 
 
 def first_good(stage):

@@ -10,11 +10,11 @@ episodes each: the dispersion ratio (observed variance over p(1-p)/20; about 1 f
 its p-value from 2,000 simulated runs of as many binomial evaluations), and how many evaluations
 fell below 80% against how many a fixed policy would give (n P(Binomial(20, p) < 16)).
 """
-import json, math, os, random, statistics as st, sys
-from curve_stats import after_first_good
+import math, os, random, statistics as st, sys
+from curve_stats import after_first_good, report
 
 EPISODES = 20
-PREFIXES = ['paper-nostop', 'paper-noent', 'paper-noent-r1', 'paper-avg', 'paper-avg6', 'stage6-noent', 'stage6-ratio0', 'stage6-r0', 'stage6-r1', 'stage6-r2', 'stage6-frozen', 'stage6-avg', 'stage6-mse',
+PREFIXES = ['paper-nostop', 'paper-noent', 'paper-noent-r1', 'paper-avg', 'paper-avg6', 'stage6-noent', 'stage6-ratio0', 'stage6-r0', 'stage6-r1', 'stage6-r2', 'stage6-frozen',
             'tray-paper-base', 'tray-paper-avg']
 
 
@@ -22,10 +22,14 @@ def p_below(p, k=16):
     return sum(math.comb(EPISODES, j) * p ** j * (1 - p) ** (EPISODES - j) for j in range(k))
 
 
+def fixed_policy_variance(p):
+    return p * (1 - p) / EPISODES
+
+
 def dispersion(evals):
     p = st.mean(evals)
     if p in (0.0, 1.0): return p, (0.0 if len(set(evals)) == 1 else float('inf'))
-    return p, st.pvariance(evals) / (p * (1 - p) / EPISODES)
+    return p, st.pvariance(evals) / fixed_policy_variance(p)
 
 
 def p_value(evals, rng, trials=2000):
@@ -34,13 +38,8 @@ def p_value(evals, rng, trials=2000):
     hits = 0
     for _ in range(trials):
         sim = [sum(rng.random() < p for _ in range(EPISODES)) / EPISODES for _ in evals]
-        hits += st.pvariance(sim) / (p * (1 - p) / EPISODES) >= d
+        hits += st.pvariance(sim) / fixed_policy_variance(p) >= d
     return hits / trials
-
-
-def report(base, run):
-    f = os.path.join(base, 'bullet-paper', run, 'report.json')
-    return json.load(open(f)) if os.path.isfile(f) else None
 
 
 def main():

@@ -4,8 +4,8 @@
 Usage: stage6_table.py [docs/data]
 Every row is the sixth stage of a CIDER run on the paper preset (no early stop, the best
 evaluation handed over), run from the state its seed's paper-best-sS run had after stage 5 with
-one change; the last two variants from the state of its paper-noent-sS run (no entropy term in
-the backup) instead. Per row: the stage's evaluations (20 episodes every 1000 env steps, without the one
+one change; the variants from "no entropy term in any stage" on from the state of its
+paper-noent-sS run (no entropy term in the backup) instead. Per row: the stage's evaluations (20 episodes every 1000 env steps, without the one
 at step 0): their mean, the mean of the last ten (the stage's last 10k env steps: where the policy
 settles), the first >= 90%, the lowest after it and how many after it fell below 80%; the chip tray's S after the stage, the five earlier tasks' S, the largest drift from the
 teacher on the earlier archives and the final average.
@@ -23,9 +23,7 @@ VARIANTS = [('none (the run itself)', 'paper-best', 'best.json'),
             ('no entropy term in any stage, no distillation in stage 6', 'stage6-r0', 'best_noent.json --ratio 0'),
             ('no entropy term in any stage, 1 distillation update per RL update in stage 6', 'stage6-r1', 'best_noent.json --ratio 1'),
             ('no entropy term in any stage, 2 distillation updates per RL update in stage 6', 'stage6-r2', 'best_noent.json --ratio 2'),
-            ('no entropy term in any stage, distillation kept out of the encoder in stage 6', 'stage6-frozen', 'best_noent.json --routing frozen'),
-            ('no entropy term in any stage, Polyak-averaged policy (rate 0.001) in stage 6', 'stage6-avg', 'best_noent_avg.json'),
-            ('no entropy term in any stage, distillation on the mean actions only (`--loss mse`) in stage 6', 'stage6-mse', 'best_noent.json --loss mse')]
+            ('no entropy term in any stage, distillation kept out of the encoder in stage 6', 'stage6-frozen', 'best_noent.json --routing frozen')]
 def stats(d):
     r = whole_run(B, d)
     if not r: return None

@@ -1,12 +1,18 @@
 #!/usr/bin/env python3
 """The table of docs/results.md, "The paper's claim with the paper's settings", from the kept reports.
 
-Usage: bullet_paper_table.py [docs/data]
+Usage: bullet_paper_table.py [docs/data] [--match TEXT]
+--match keeps the rows whose name matches the regular expression TEXT (the top section of
+docs/results.md: "as now|before the ninth").
 Per run: S after the last stage per task (%), A_5, the final average A_6 and the worst task;
 per row with several seeds, their means (the final average with its standard deviation).
 """
-import json, os, statistics as st, sys
-B = sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.path.dirname(__file__), '..', 'docs', 'data')
+import json, os, re, statistics as st, sys
+args = sys.argv[1:]
+match = ''
+if '--match' in args:
+    i = args.index('--match'); match = args[i + 1]; del args[i:i + 2]
+B = args[0] if args else os.path.join(os.path.dirname(__file__), '..', 'docs', 'data')
 tasks = ['socket', 'toothbrush', 'phone box', 'connector', 'safety hook', 'chip tray']
 def load(d):
     f = os.path.join(B, d, 'report.json')
@@ -16,6 +22,7 @@ def load(d):
     last = [100 * m[i][n - 1] for i in range(n)]
     return dict(final=100 * r['final_average'], last=last, worst=min(last), a5=100 * st.mean(m[i][4] for i in range(5)))
 def rows(name, cmd, dirs, per_seed=True):
+    if not re.search(match, name): return
     rs = [(d, load(d)) for d in dirs]
     rs = [(d, r) for d, r in rs if r]
     if not rs: return
@@ -31,14 +38,16 @@ def rows(name, cmd, dirs, per_seed=True):
         print('| %s (`%s`) | %s | %.1f | **%.1f%s** | %.1f |' % (label, cmd, ' | '.join('%.1f' % x for x in per), st.mean(r['a5'] for _, r in rs), st.mean(f), sd, st.mean(r['worst'] for _, r in rs)))
 print('| run | ' + ' | '.join(tasks) + ' | A_5 | final A_6 | worst task |')
 print('|---' * 10 + '|')
-rows('CIDER, paper preset', '--method cider --preset paper', ['bullet-paper/paper-cider-s%d' % s for s in range(1, 6)])
+rows('CIDER, paper preset before the ninth session (early stop, 4 distillation updates per RL update, entropy term)', '--method cider --preset paper --config paper_before.json', ['bullet-paper/paper-cider-s%d' % s for s in range(1, 6)])
 rows('CIDER, paper preset, no early stop', '--method cider --preset paper --config nostop.json', ['bullet-paper/paper-nostop-s%d' % s for s in range(1, 6)])
 rows('CIDER, paper preset, no early stop, Polyak average 0.001', '--method cider --preset paper --config avg.json', ['bullet-paper/paper-avg-s%d' % s for s in range(1, 6)])
 rows('CIDER, paper preset, no early stop, best evaluation handed over', '--method cider --preset paper --config best.json', ['bullet-paper/paper-best-s%d' % s for s in range(1, 6)])
 rows('CIDER, paper preset, no early stop, best evaluation handed over, no entropy term in the backup', '--method cider --preset paper --config best_noent.json', ['bullet-paper/paper-noent-s%d' % s for s in range(1, 6)])
-rows('CIDER, paper preset, no early stop, best evaluation handed over, no entropy term in the backup, the paper\'s 1 distillation update per RL update', '--method cider --preset paper --config best_noent.json --ratio 1', ['bullet-paper/paper-noent-r1-s%d' % s for s in range(1, 6)])
-rows('Finetune, paper preset', '--method finetune --preset paper', ['bullet-paper/paper-finetune-s%d' % s for s in range(1, 6)])
-rows('Finetune + Replay, paper preset', '--method replay --preset paper', ['bullet-paper/paper-replay-s%d' % s for s in range(1, 6)])
+rows('CIDER, paper preset as now (no early stop, best evaluation handed over, no entropy term, ratio 1)', '--method cider --preset paper', ['bullet-paper/paper-noent-r1-s%d' % s for s in range(1, 6)])
+rows('Finetune, paper preset as now', '--method finetune --preset paper', ['bullet-paper/paper-noent-finetune-s%d' % s for s in range(1, 6)])
+rows('Finetune + Replay, paper preset as now', '--method replay --preset paper', ['bullet-paper/paper-noent-replay-s%d' % s for s in range(1, 6)])
+rows('Finetune, paper preset before the ninth session', '--method finetune --preset paper --config paper_before.json', ['bullet-paper/paper-finetune-s%d' % s for s in range(1, 6)])
+rows('Finetune + Replay, paper preset before the ninth session', '--method replay --preset paper --config paper_before.json', ['bullet-paper/paper-replay-s%d' % s for s in range(1, 6)])
 rows('CIDER, quick preset (the previous section\'s n = 0.25 row)', '--method cider --preset quick', ['bullet-part2/ratio4-s%d' % s for s in range(1, 6)], False)
 rows('CIDER, quick preset, no early stop', '--method cider --preset quick --config nostop.json', ['bullet-paper/quick-nostop-s%d' % s for s in range(1, 6)])
 rows('CIDER, quick preset, no entropy term in the backup', '--method cider --preset quick --config noent.json', ['bullet-paper/quick-noent-s%d' % s for s in range(1, 6)])

@@ -8,13 +8,15 @@
 // Methods built on the online loop: cider, finetune, replay (Finetune+Replay), ewc (Finetune+EWC),
 // experts (single-task learners from scratch, which also save every stage's transitions and
 // policy). The offline methods bc, td3bc, sac_offline and discorl learn from an experts run's
-// output (--data). Every hyper-parameter has the paper's value by default; --preset quick
-// shrinks networks and budgets for short runs, --config FILE overrides any field (JSON, see
-// --print-config). Progress goes to stderr; after every stage of an online method the learner,
-// archives and progress are saved under --out, and re-running the same command resumes after the
-// last completed stage (offline runs start over). With --actors N (online methods) every stage's
-// episodes come from N actor processes (this binary again) over ZeroMQ on loopback, while this
-// process stores them, learns, distils and evaluates (cider::fleet, docs/fleet.md).
+// output (--data). Every hyper-parameter has the paper's value by default, but for what a suite's
+// presets set apart (suites.hpp: on the Bullet suites a BC term, and per preset the distillation
+// ratio, the early stop and the critic's entropy term); --preset quick shrinks networks and
+// budgets for short runs, --config FILE overrides any field (JSON, see --print-config). Progress
+// goes to stderr; after every stage of an online method the learner, archives and progress are
+// saved under --out, and re-running the same command resumes after the last completed stage
+// (offline runs start over). With --actors N (online methods) every stage's episodes come from N
+// actor processes (this binary again) over ZeroMQ on loopback, while this process stores them,
+// learns, distils and evaluates (cider::fleet, docs/fleet.md).
 #include "cider/baselines/ewc.hpp"
 #include "cider/baselines/offline_report.hpp"
 #include "cider/tools/report_figures.hpp"
@@ -56,6 +58,14 @@ ContinualConfig method_config(const std::string& method, ContinualConfig c) {
   } else if (!is_offline_method(method)) {
     throw std::invalid_argument("unknown method '" + method + "' (" + method_names + ")");
   }
+  return c;
+}
+
+ContinualConfig with_settings(ContinualConfig c, const PresetSettings& p) {
+  c.distill_ratio = p.distill_ratio;
+  c.trainer.stop_on_success = p.stop_on_success;
+  c.trainer.restore_best_if_solved = p.restore_best_if_solved;
+  c.rlpd.entropy_backup = p.entropy_backup;
   return c;
 }
 
@@ -249,7 +259,7 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.0, 10.0));
   run->add_option("--order", order, "task order as comma-separated indices, e.g. 2,0,1; a subset runs only those tasks (default: all, suite order)");
   run->add_option("--seed", seed, "run seed")->capture_default_str();
-  run->add_option("--preset", preset, "paper (all defaults) | quick (small networks, short budgets)")->capture_default_str();
+  run->add_option("--preset", preset, "paper (the paper's settings but for the suite's departures, docs/design.md) | quick (small networks, short budgets)")->capture_default_str();
   run->add_option("--config", config_file, "JSON file overriding any configuration field");
   run->add_option("--steps", budget, "budget per stage (overrides the preset): env steps, or gradient steps for the offline methods")
       ->check(CLI::PositiveNumber);
@@ -304,16 +314,15 @@ int main(int argc, char** argv) {
       file_config.erase("operator");
     }
     Suite suite = make_suite(suite_name, num_tasks, order, clearance_mm, operator_section, config_file + ": config.operator");
+    if (preset != "paper" && preset != "quick") throw std::invalid_argument("--preset must be paper or quick");
     ContinualConfig cfg;
     cfg.rlpd.target_entropy = suite.info.target_entropy;
     cfg.rlpd.bc_weight = suite.info.bc_weight;
-    cfg.distill_ratio = suite.info.distill_ratio;
+    cfg = with_settings(cfg, preset == "quick" ? suite.info.quick : suite.info.paper);
     BaselineOptions baselines;
     if (preset == "quick") {
       cfg = quick_preset(cfg, suite.info);
       baselines = quick_baseline_options();
-    } else if (preset != "paper") {
-      throw std::invalid_argument("--preset must be paper or quick");
     }
     cfg = method_config(method, cfg);
     const bool offline = is_offline_method(method);

@@ -14,13 +14,21 @@
 #include "cider_bullet/tasks.hpp"
 #endif
 
+// What one preset of a suite sets apart from the library's defaults (the paper's settings).
+struct PresetSettings {
+  double distill_ratio = 1;             // ContinualConfig::distill_ratio (1: the paper's)
+  bool stop_on_success = true;          // TrainerConfig::stop_on_success (the paper's: a stage ends at the criterion)
+  bool restore_best_if_solved = false;  // TrainerConfig::restore_best_if_solved
+  bool entropy_backup = true;           // RlpdConfig::entropy_backup (the paper's critic target)
+};
+
 struct SuiteInfo {
   double target_entropy = -3.5;  // the paper's value for 6-D actions
   long long quick_budget = 2000;  // the quick preset's env steps per stage, evaluated every tenth
   int quick_eval_sets = 2;        // the quick preset's evaluation sets (of 20 episodes) per entry of S
   double extra_clearance_mm = 0;  // Bullet suites: added to every fit (cider_bullet::Fit)
   double bc_weight = 0;           // RlpdConfig::bc_weight of both presets (0: the paper's RLPD)
-  double distill_ratio = 1;       // ContinualConfig::distill_ratio of both presets (1: the paper's)
+  PresetSettings paper, quick;
   cider::json operator_settings;  // Bullet suites: the scripted operators' takeover rules (for the report)
 };
 
@@ -29,11 +37,28 @@ struct SuiteInfo {
 // actor drifts away from the operator's motions where nothing pulls it back (docs/results.md).
 constexpr double kBulletBcWeight = 1.0;
 
-// The Bullet suites' distillation updates per RL update. With the paper's one, RL on a new task
-// pulls the shared actor off the earlier tasks faster than distillation brings it back: over five
-// seeds CIDER ended at 54.6 ± 21.1% with 1 and at 73.8 ± 16.2% with 4, higher in every seed
-// (docs/results.md).
-constexpr double kBulletDistillRatio = 4.0;
+// The Bullet suites' quick preset: 4 distillation updates per RL update. With the paper's one, RL
+// on a new task pulls the 64-wide actor off the earlier tasks faster than distillation brings it
+// back: over five seeds CIDER ended at 54.6 ± 21.1% with 1 and at 73.8 ± 16.2% with 4, higher in
+// every seed (docs/results.md).
+inline PresetSettings bullet_quick_settings() {
+  PresetSettings p;
+  p.distill_ratio = 4;
+  return p;
+}
+
+// The Bullet suites' paper preset: the paper's one distillation update per RL update, every stage
+// trained for its whole budget with its best evaluation handed over, and no entropy term in the
+// critic's target (HIL-SERL's default). With these CIDER meets the paper's claim in five seeds
+// (99.6 ± 0.8%); stopping at the criterion ended at 93.6 ± 2.9%, and 4 distillation updates held
+// the chip tray back (docs/results.md, docs/design.md).
+inline PresetSettings bullet_paper_settings() {
+  PresetSettings p;
+  p.stop_on_success = false;
+  p.restore_best_if_solved = true;
+  p.entropy_backup = false;
+  return p;
+}
 
 // The Bullet suites' default extra clearance: the tight fits (0.2-1 mm per side, no lead-ins) are
 // not learned by the single-task learner within the protocol's budgets (docs/results.md).
@@ -108,7 +133,8 @@ inline Suite make_suite(const std::string& name, int num_tasks, const std::strin
     s.info.quick_budget = 30000;
     s.info.quick_eval_sets = 5;  // the paper's
     s.info.bc_weight = kBulletBcWeight;
-    s.info.distill_ratio = kBulletDistillRatio;
+    s.info.paper = bullet_paper_settings();
+    s.info.quick = bullet_quick_settings();
     s.info.extra_clearance_mm = extra_clearance_mm < 0 ? kDefaultExtraClearanceMm : extra_clearance_mm;
     cider_bullet::Fit fit;
     fit.extra_clearance = s.info.extra_clearance_mm * 1e-3;

@@ -59,6 +59,7 @@ RlpdConfig rlpd_config(const Options& o, const SuiteInfo& info) {
   RlpdConfig c;
   c.target_entropy = info.target_entropy;
   c.bc_weight = info.bc_weight;
+  c.entropy_backup = (o.preset == "quick" ? info.quick : info.paper).entropy_backup;
   if (o.preset == "quick") {  // as cider_continual's quick preset
     c.batch_size = 128;
     c.model.trunk_features = 64;

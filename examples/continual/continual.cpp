@@ -314,11 +314,10 @@ int main(int argc, char** argv) {
       file_config.erase("operator");
     }
     Suite suite = make_suite(suite_name, num_tasks, order, clearance_mm, operator_section, config_file + ": config.operator");
-    if (preset != "paper" && preset != "quick") throw std::invalid_argument("--preset must be paper or quick");
     ContinualConfig cfg;
     cfg.rlpd.target_entropy = suite.info.target_entropy;
     cfg.rlpd.bc_weight = suite.info.bc_weight;
-    cfg = with_settings(cfg, preset == "quick" ? suite.info.quick : suite.info.paper);
+    cfg = with_settings(cfg, suite.info.preset(preset));
     BaselineOptions baselines;
     if (preset == "quick") {
       cfg = quick_preset(cfg, suite.info);

@@ -30,6 +30,12 @@ struct SuiteInfo {
   double bc_weight = 0;           // RlpdConfig::bc_weight of both presets (0: the paper's RLPD)
   PresetSettings paper, quick;
   cider::json operator_settings;  // Bullet suites: the scripted operators' takeover rules (for the report)
+
+  const PresetSettings& preset(const std::string& name) const {
+    if (name == "paper") return paper;
+    if (name == "quick") return quick;
+    throw std::invalid_argument("--preset must be paper or quick, not '" + name + "'");
+  }
 };
 
 // The Bullet suites' behaviour-cloning weight. Without it the single-task policies swing between

@@ -59,14 +59,12 @@ RlpdConfig rlpd_config(const Options& o, const SuiteInfo& info) {
   RlpdConfig c;
   c.target_entropy = info.target_entropy;
   c.bc_weight = info.bc_weight;
-  c.entropy_backup = (o.preset == "quick" ? info.quick : info.paper).entropy_backup;
+  c.entropy_backup = info.preset(o.preset).entropy_backup;
   if (o.preset == "quick") {  // as cider_continual's quick preset
     c.batch_size = 128;
     c.model.trunk_features = 64;
     c.model.actor_trunk.hidden = {64, 64};
     c.model.critic_mlp.hidden = {64, 64};
-  } else if (o.preset != "paper") {
-    throw std::invalid_argument("--preset: expected paper or quick, found '" + o.preset + "'");
   }
   return c;
 }

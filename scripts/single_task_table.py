@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
 """The single-task table of docs/results.md from run directories <variant>-s<seed>/report.json.
 
-Usage: single_task_table.py DIR [label=prefix ...]   (default: the variants single_task_results.sh runs)
+Usage: single_task_table.py DIR [--from-criterion] [label=prefix ...]   (default: the variants single_task_results.sh runs)
 Per task: the deterministic success S on the 5 x 20 evaluation sets per seed (%), then (a, b):
-a = runs at >= 95%, b = runs that, once an evaluation reached >= 90%, never evaluated below 80%."""
+a = runs at >= 95%, b = runs that, once an evaluation reached >= 90%, never evaluated below 80%.
+With --from-criterion, b counts from the stage criterion instead (two evaluations in a row at >= 90%)."""
 import glob, json, os, re, sys
 
 TASKS = ['socket_insertion', 'toothbrush_hanging', 'phone_box_closing', 'connector_plugging',
@@ -20,7 +21,11 @@ def runs(root, prefix):
     return out
 
 
-def cell(reports, task):
+def first_high(curve, in_a_row):
+    return next((k for k in range(in_a_row - 1, len(curve)) if min(curve[k - in_a_row + 1:k + 1]) >= 0.9), None)
+
+
+def cell(reports, task, in_a_row):
     rates, good, stable = [], 0, 0
     for r in reports:
         if task not in r['tasks'] or r['tasks'].index(task) >= len(r['stages']):
@@ -30,21 +35,24 @@ def cell(reports, task):
         curve = r['stages'][i]['learning_curve']['success']
         rates.append('%d' % round(100 * s))
         good += s >= 0.95
-        first = next((k for k, v in enumerate(curve) if v >= 0.9), None)
+        first = first_high(curve, in_a_row)
         stable += first is not None and min(curve[first:]) >= 0.8
     return rates, good, stable
 
 
 def main():
-    root = sys.argv[1] if len(sys.argv) > 1 else '.'
+    args = sys.argv[1:]
+    in_a_row = 2 if '--from-criterion' in args else 1
+    args = [a for a in args if a != '--from-criterion']
+    root = args[0] if args else '.'
     print('| variant | runs | ' + ' | '.join(TASKS) + ' | >= 95% | holds |')
     print('|' + '---|' * (len(TASKS) + 4))
-    for arg in sys.argv[2:] or DEFAULT:
+    for arg in args[1:] or DEFAULT:
         label, prefix = arg.split('=', 1)
         reports = runs(root, prefix)
         cells, good, stable, n = [], 0, 0, 0
         for t in TASKS:
-            rates, g, s = cell(reports, t)
+            rates, g, s = cell(reports, t, in_a_row)
             cells.append('%s (%d, %d)' % (' / '.join(rates), g, s) if rates else '')
             good, stable, n = good + g, stable + s, n + len(rates)
         print('| %s | %d | %s | %d / %d | %d / %d |' % (label, len(reports), ' | '.join(cells), good, n, stable, n))

@@ -15,10 +15,11 @@ def whole_run(base, run):
     return r if r and len(r['stages']) >= 6 else None
 
 
-def first_good(stage):
-    """Of a report's stage: its evaluations without the one at step 0, and the index of the first >= 90% (or None)."""
+def first_good(stage, in_a_row=1):
+    """Of a report's stage: its evaluations without the one at step 0, and the index of the first
+    that ends in_a_row evaluations in a row at >= 90% (or None; 2 is the stage criterion)."""
     c = stage['learning_curve']['success'][1:]
-    return c, next((i for i, v in enumerate(c) if v >= 0.9), None)
+    return c, next((i for i in range(in_a_row - 1, len(c)) if min(c[i - in_a_row + 1:i + 1]) >= 0.9), None)
 
 
 def after_first_good(stage):

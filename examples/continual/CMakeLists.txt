@@ -17,6 +17,13 @@ if(TARGET cider::fleet)  # --actors N: episodes from actor processes over ZeroMQ
   endif()
 endif()
 
+# Where a student's drift from its teacher comes from (encoder or actor), on a run's archives.
+add_executable(cider_drift_sources tools/drift_sources.cpp)
+target_link_libraries(cider_drift_sources PRIVATE cider::cider cider_local_flags)
+# Whether a learner's critics overrate its own policy on each task's stored data.
+add_executable(cider_critic_check tools/critic_check.cpp)
+target_link_libraries(cider_critic_check PRIVATE cider::cider cider_local_flags)
+
 # The driver end to end with every baseline on two PointReach tasks (a few seconds).
 if(CIDER_BUILD_TESTS AND NOT CMAKE_VERSION VERSION_LESS 3.19)
   if(TARGET cider_bullet_tasks)
@@ -25,15 +32,12 @@ if(CIDER_BUILD_TESTS AND NOT CMAKE_VERSION VERSION_LESS 3.19)
     set(have_bullet OFF)
   endif()
   add_test(NAME cider_continual_baselines
-           COMMAND ${CMAKE_COMMAND} -DDRIVER=$<TARGET_FILE:cider_continual> -DWORK=${CMAKE_CURRENT_BINARY_DIR}/test-baselines-driver
+           COMMAND ${CMAKE_COMMAND} -DDRIVER=$<TARGET_FILE:cider_continual> -DCRITIC_CHECK=$<TARGET_FILE:cider_critic_check>
+                   -DWORK=${CMAKE_CURRENT_BINARY_DIR}/test-baselines-driver
                    -DHAVE_BULLET=${have_bullet}
                    -P ${CMAKE_CURRENT_SOURCE_DIR}/test_baselines_driver.cmake)
   set_tests_properties(cider_continual_baselines PROPERTIES TIMEOUT 120)
 endif()
-
-# Where a student's drift from its teacher comes from (encoder or actor), on a run's archives.
-add_executable(cider_drift_sources tools/drift_sources.cpp)
-target_link_libraries(cider_drift_sources PRIVATE cider::cider cider_local_flags)
 
 # Kill -9 at any moment (issue 13): the driver killed many times, at random moments and inside
 # file writes, resumes to a report and checkpoints bit-identical to an uninterrupted run's.

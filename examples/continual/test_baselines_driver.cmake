@@ -4,7 +4,8 @@
 # above the diagonal); the offline runs also offline_stages.json and progress lines on stderr. Bad
 # --data (none, missing, another method's run, another task order, a missing expert) must fail
 # with a message that says what is wrong.
-#   cmake -DDRIVER=<cider_continual> -DWORK=<scratch directory> -P test_baselines_driver.cmake
+# cider_critic_check runs on the EWC run.
+#   cmake -DDRIVER=<cider_continual> -DCRITIC_CHECK=<cider_critic_check> -DWORK=<scratch directory> -P test_baselines_driver.cmake
 cmake_minimum_required(VERSION 3.19)  # string(JSON)
 
 file(REMOVE_RECURSE "${WORK}")
@@ -105,6 +106,22 @@ if(NOT EXISTS "${WORK}/ewc/ewc/manifest.json")
   fail("ewc: the EWC penalty was not saved under ewc/")
 endif()
 list(APPEND runs "${WORK}/ewc")
+
+# cider_critic_check on the EWC run: a row of figures per archive, and a clear error for a learner that is not there.
+execute_process(COMMAND "${CRITIC_CHECK}" --run "${WORK}/ewc" RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE e)
+if(NOT rc EQUAL 0)
+  fail("cider_critic_check: exit ${rc}\n${e}")
+endif()
+foreach(task reach0 reach1)
+  if(NOT out MATCHES "${task} +[0-9]+ +[0-9.]+% +[0-9.]+ +-?[0-9.]+ +-?[0-9.]+ +[0-9.]+% +[0-9.]+")
+    fail("cider_critic_check: no row of figures for ${task}:\n${out}")
+  endif()
+endforeach()
+execute_process(COMMAND "${CRITIC_CHECK}" --run "${WORK}/ewc" --learner "${WORK}/ewc/nowhere" RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE e)
+string(FIND "${e}" "nowhere" at)
+if(rc EQUAL 0 OR at EQUAL -1)
+  fail("cider_critic_check with a missing learner: exit ${rc}, error not naming it:\n${e}")
+endif()
 
 execute_process(COMMAND "${DRIVER}" summary ${runs} --out "${WORK}/summary" RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE e)
 if(NOT rc EQUAL 0)

@@ -11,7 +11,10 @@
 // or --snapshot DIR (any policy snapshot). --trace K prints every step of episode K.
 // --learner DIR (a learner checkpoint, e.g. a continual run's learner/: the policy after its last
 // completed stage) loads every group, the critics too: the trace then shows min_e Q(s, policy
-// action) against min_e Q(s, operator action). Without --snapshot the policy is the checkpoint's.
+// action) against min_e Q(s, operator action), and a last line sets their means over every step
+// of every episode beside the mean discounted return that followed each step: critics that rate
+// a failing policy's actions high, and above the operator's, are wrong where the policy goes.
+// Without --snapshot the policy is the checkpoint's.
 // --noise-scale X multiplies the perception noise (0: exact poses), to see how much of a
 // failure the policy's noisy view of the fixture explains. --stochastic samples the actions as the
 // training episodes do (the operator still detached), to tell a failure of the mean from one of
@@ -23,6 +26,7 @@
 #include <cider/baselines/offline.hpp>
 #include <cider/algo/config_json.hpp>
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <iostream>
@@ -40,7 +44,7 @@ const char* kUsage =
     "  --snapshot DIR     another policy snapshot of the same networks\n"
     "  --learner DIR      a learner checkpoint (e.g. DIR/learner: the policy after the last completed stage);\n"
     "                     its policy unless --snapshot, and its critics' min-Q of the policy's and the\n"
-    "                     operator's action along the traced episode\n"
+    "                     operator's action along the traced episode and on average over all of them\n"
     "  --episodes N       episodes to replay (default 20), from --seed S (default 7)\n"
     "  --trace E          print every step of episode E\n"
     "  --noise-scale X    multiply the perception noise (0: exact poses)\n"
@@ -133,6 +137,10 @@ int main(int argc, char** argv) {
       return double(cider::colwise_min(ac.critic.forward(q_tape, ac.store, z, q_tape.view(action.data(), action.rows(), 1))).value()(0, 0));
     };
 
+    const double gamma = config.at("rlpd").at("gamma").get<double>();
+    double q_policy_sum = 0, q_operator_sum = 0, return_sum = 0;
+    long long q_steps = 0;
+
     std::cout << env.name() << ", policy " << snap.string() << ", " << o.episodes << " episodes from seed " << o.seed << "\n";
     int successes = 0;
     for (int k = 0; k < o.episodes; ++k) {
@@ -144,9 +152,12 @@ int main(int argc, char** argv) {
       for (bool done = false; !done; ++steps) {
         const cider::Vector a = runner.act(obs, !o.stochastic).cast<float>();
         double q_policy = 0, q_operator = 0;
-        if (k == o.trace && !o.learner.empty()) {
+        if (!o.learner.empty()) {
           q_policy = q_value(obs, a);
           q_operator = q_value(obs, scripted_action(env));
+          q_policy_sum += q_policy;
+          q_operator_sum += q_operator;
+          ++q_steps;
         }
         const cider::StepResult s = env.step(a);
         success = s.success;
@@ -165,11 +176,17 @@ int main(int argc, char** argv) {
         }
       }
       successes += success;
+      // the only reward is 1 on the step that succeeds: gamma^(steps after this one) if it came
+      if (success) return_sum += gamma < 1 ? (1 - std::pow(gamma, steps)) / (1 - gamma) : double(steps);
       std::printf("episode %2d  %-7s %3d steps  end: ", k, success ? "success" : "fail", steps);
       print_error(env);
       std::printf("  closest %5.2f mm  max force %5.2f N\n", 1e3 * closest, max_force);
     }
     std::printf("success %d / %d\n", successes, o.episodes);
+    if (q_steps > 0)
+      std::printf("critics over all %lld steps (means): min-Q of the policy's action %.3f, of the operator's %.3f; "
+                  "discounted return that followed %.3f\n",
+                  q_steps, q_policy_sum / double(q_steps), q_operator_sum / double(q_steps), return_sum / double(q_steps));
   } catch (const std::exception& e) {
     std::cerr << "error: " << e.what() << "\n" << kUsage;
     return 1;

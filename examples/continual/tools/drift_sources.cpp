@@ -9,9 +9,8 @@
 // the teacher's encoder, and for the teacher with the student's encoder: if swapping the encoder
 // back removes most of the drift, the representation moved under the actor; if not, the actor did.
 
-#include <cider/algo/actor_critic.hpp>
-#include <cider/algo/config_json.hpp>
-#include <cider/data/archive_store.hpp>
+#include "run_networks.hpp"
+
 #include <cider/data/teacher_cache.hpp>
 
 #include <cstdio>
@@ -32,32 +31,14 @@ struct Options {
 };
 
 Options parse(int argc, char** argv) {
-  Options o;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a == "--help" || a == "-h") {
-      std::cout << kUsage;
-      std::exit(0);
-    }
-    if (i + 1 >= argc) throw std::invalid_argument(a + " needs a value");
-    const std::string v = argv[++i];
-    if (a == "--run") o.run = v;
-    else if (a == "--teacher") o.teacher = v;
-    else if (a == "--student") o.student = v;
-    else throw std::invalid_argument("unknown argument '" + a + "'");
-  }
+  auto flags = cider_tools::parse_flags(argc, argv, {"--run", "--teacher", "--student"}, kUsage);
+  const Options o{flags["--run"], flags["--teacher"], flags["--student"]};
   if (o.run.empty() || o.teacher.empty() || o.student.empty()) throw std::invalid_argument("--run, --teacher and --student are required");
   return o;
 }
 
-using Model = cider::ActorCritic<float>;
-
-void load_learner(Model& m, const std::string& dir) {
-  const cider::CheckpointReader reader(dir);
-  cider::CheckpointRestore restore(reader);
-  restore.params(m.store);
-  restore.commit();
-}
+using cider_tools::Model;
+using cider_tools::load_learner;
 
 // `to`'s parameters of group `name` become `from`'s.
 void copy_group(const Model& from, Model& to, const std::string& name) {
@@ -69,16 +50,9 @@ void copy_group(const Model& from, Model& to, const std::string& name) {
 int main(int argc, char** argv) {
   try {
     const Options o = parse(argc, argv);
-    const std::filesystem::path run(o.run);
-    const cider::json report = cider::read_json_file(run / "report.json");
-    cider::ActorCriticConfig config;
-    cider::detail::read_config(report.at("config").at("rlpd").at("model"), "config.rlpd.model", config);
-    cider::ArchiveStore store(run / "archives");
-    store.load();
-    const std::vector<cider::Archive>& archives = store.archives();
-    if (archives.empty()) throw std::invalid_argument(o.run + ": no archives");
-    const cider::ReplayBuffer& first = archives.front().transitions;
-    auto make = [&] { return Model(first.spec(), first.action_dim(), config, 0); };
+    const cider_tools::RunNetworks run(o.run);
+    const std::vector<cider::Archive>& archives = run.archives();
+    auto make = [&] { return run.make(); };
 
     Model teacher = make(), student = make(), student_teacher_encoder = make(), teacher_student_encoder = make();
     load_learner(teacher, o.teacher);

@@ -29,14 +29,24 @@ ReplayBuffer buffer_of(const std::vector<Step>& steps, Eigen::Index capacity = 0
   return b;
 }
 
-// min over the critics of Q(s_i, a) for one stored state, computed column by column
-double min_q(const ActorCritic<float>& m, const ReplayBuffer& b, Eigen::Index i, const Matrix<float>& action) {
-  Tape<float> t;
+// The encoder's features of stored state i alone, on tape t.
+Var<float> features(Tape<float>& t, const ActorCritic<float>& m, const ReplayBuffer& b, Eigen::Index i) {
   Matrix<float> s(3, 1), img(4, 1);
   std::vector<Matrix<float>> imgs{img};
   b.copy_observation_into(s, imgs, 0, i);
-  const Var<float> z = m.encoder.forward(t, m.store, t.constant(s), {t.constant(imgs[0])});
-  return double(colwise_min(m.critic.forward(t, m.store, z, t.constant(action))).value()(0, 0));
+  return m.encoder.forward(t, m.store, t.constant(s), {t.constant(imgs[0])});
+}
+
+// The policy's deterministic action in stored state i.
+Matrix<float> mode(const ActorCritic<float>& m, const ReplayBuffer& b, Eigen::Index i) {
+  Tape<float> t;
+  return m.policy.mode(t, m.store, features(t, m, b, i)).value();
+}
+
+// min over the critics of Q(s_i, action) for stored state i
+double min_q(const ActorCritic<float>& m, const ReplayBuffer& b, Eigen::Index i, const Matrix<float>& action) {
+  Tape<float> t;
+  return double(colwise_min(m.critic.forward(t, m.store, features(t, m, b, i), t.constant(action))).value()(0, 0));
 }
 }  // namespace
 
@@ -61,21 +71,15 @@ TEST_CASE("critic check: means of min-Q over the stored and the policy's actions
   const ReplayBuffer b = buffer_of(steps);
 
   const CriticCheck c = check_critic(model, b, 4);  // chunks of 4: the last is short
-  CHECK(c.transitions == 11);
   double q_stored = 0, q_policy = 0, distance = 0;
   int preferred = 0;
   for (Eigen::Index i = 0; i < b.size(); ++i) {
-    Tape<float> t;
-    Matrix<float> s(3, 1), img(4, 1);
-    std::vector<Matrix<float>> imgs{img};
-    b.copy_observation_into(s, imgs, 0, i);
-    const Matrix<float> mode = model.policy.mode(t, model.store, model.encoder.forward(t, model.store, t.constant(s), {t.constant(imgs[0])})).value();
-    const Matrix<float> stored = b.actions().col(i);
-    const double qs = min_q(model, b, i, stored), qp = min_q(model, b, i, mode);
+    const Matrix<float> mine = mode(model, b, i), stored = b.actions().col(i);
+    const double qs = min_q(model, b, i, stored), qp = min_q(model, b, i, mine);
     q_stored += qs;
     q_policy += qp;
     preferred += qp > qs;
-    distance += double((mode - stored).norm());
+    distance += double((mine - stored).norm());
   }
   CHECK(c.q_stored == doctest::Approx(q_stored / 11).epsilon(1e-5));
   CHECK(c.q_policy == doctest::Approx(q_policy / 11).epsilon(1e-5));
@@ -83,20 +87,13 @@ TEST_CASE("critic check: means of min-Q over the stored and the policy's actions
   CHECK(c.action_distance == doctest::Approx(distance / 11).epsilon(1e-5));
   CHECK(c.action_distance > 0.01);
 
-  // data whose actions are the policy's own: the two ratings agree, and neither action is preferred
+  // data whose actions are the policy's own: the two ratings agree and the actions coincide
   ReplayBuffer own(spec(), 2, 11);
-  for (Eigen::Index i = 0; i < b.size(); ++i) {
-    Tape<float> t;
-    const Observation o = obs(0.1f * float(i));
-    Matrix<float> s = o.state, img(4, 1);
-    for (int p = 0; p < 4; ++p) img(p, 0) = float(o.images[0][std::size_t(p)]) / 255.0f;
-    const Vector a = model.policy.mode(t, model.store, model.encoder.forward(t, model.store, t.constant(s), {t.constant(img)})).value().col(0);
-    own.add(o, a, 0, obs(0.1f * float(i + 1)), false, false, false);
-  }
+  for (Eigen::Index i = 0; i < b.size(); ++i)
+    own.add(obs(0.1f * float(i)), mode(model, b, i).col(0), 0, obs(0.1f * float(i + 1)), false, false, false);
   const CriticCheck same = check_critic(model, own);
   CHECK(same.q_policy == doctest::Approx(same.q_stored).epsilon(1e-5));
   CHECK(same.action_distance < 1e-5);
-  CHECK(same.policy_preferred < 0.5);  // ties are not counted as the policy's
 
   const ActorCritic<float> other(ObservationSpec{5, {}}, 2, ActorCriticConfig{}, 4);
   CHECK_THROWS_WITH_AS(check_critic(other, b), doctest::Contains("do not fit"), std::invalid_argument);

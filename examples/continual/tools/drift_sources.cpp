@@ -52,9 +52,7 @@ int main(int argc, char** argv) {
     const Options o = parse(argc, argv);
     const cider_tools::RunNetworks run(o.run);
     const std::vector<cider::Archive>& archives = run.archives();
-    auto make = [&] { return run.make(); };
-
-    Model teacher = make(), student = make(), student_teacher_encoder = make(), teacher_student_encoder = make();
+    Model teacher = run.make(), student = run.make(), student_teacher_encoder = run.make(), teacher_student_encoder = run.make();
     load_learner(teacher, o.teacher);
     load_learner(student, o.student);
     load_learner(student_teacher_encoder, o.student);

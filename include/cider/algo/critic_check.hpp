@@ -10,12 +10,9 @@
 #include "cider/algo/actor_critic.hpp"
 #include "cider/data/observation_batch.hpp"
 
-#include <algorithm>
-
 namespace cider {
 
 struct CriticCheck {
-  Eigen::Index transitions = 0;
   double q_stored = 0;           // mean min-Q of the stored actions
   double q_policy = 0;           // mean min-Q of the policy's actions
   double policy_preferred = 0;   // share of states where the policy's action has the higher min-Q
@@ -47,25 +44,18 @@ CriticCheck check_critic(const ActorCritic<T>& model, const ReplayBuffer& buf, E
   if (buf.action_dim() != model.action_dim() || buf.spec().state_dim != model.spec().state_dim)
     throw std::invalid_argument("check_critic: the buffer's observations or actions do not fit the model");
   CriticCheck c;
-  c.transitions = buf.size();
   if (buf.empty()) return c;
   const ParamStore<T>& store = model.store;
   ObservationBatch<T> batch;
-  Tape<T> tape;
-  for (Eigen::Index start = 0; start < buf.size(); start += chunk) {
-    const Eigen::Index n = std::min(chunk, buf.size() - start);
-    batch.resize(buf.spec(), n, model.action_dim());
-    for (Eigen::Index j = 0; j < n; ++j) batch.set(buf, j, start + j);
-    tape.reset();
-    const Var<T> z = batch.features(tape, model.encoder, store);
+  for_each_feature_chunk(model.encoder, store, buf, chunk, batch, model.action_dim(), [&](Tape<T>& tape, const Var<T>& z, Eigen::Index) {
     const Var<T> mine = model.policy.mode(tape, store, z);
-    const auto q_stored = colwise_min(model.critic.forward(tape, store, z, tape.view(batch.action.data(), batch.action.rows(), n))).value();
+    const auto q_stored = colwise_min(model.critic.forward(tape, store, z, tape.view(batch.action.data(), batch.action.rows(), batch.action.cols()))).value();
     const auto q_policy = colwise_min(model.critic.forward(tape, store, z, mine)).value();
     c.q_stored += double(q_stored.sum());
     c.q_policy += double(q_policy.sum());
     c.policy_preferred += double((q_policy.array() > q_stored.array()).count());
     c.action_distance += double((mine.value() - batch.action).colwise().norm().sum());
-  }
+  });
   const double n = double(buf.size());
   c.q_stored /= n;
   c.q_policy /= n;

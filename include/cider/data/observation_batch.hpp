@@ -2,7 +2,8 @@
 // Observations gathered column by column from replay buffers or archives, ready for an encoder:
 // states as stored, images scaled to [0, 1], and optionally the stored actions. The one type every
 // place that batches stored observations uses (distillation, DisCoRL, EWC's Fisher estimate, the
-// teacher cache, the offline baselines); for_each_chunk runs a policy over a whole buffer with it.
+// teacher cache, the offline baselines, the critic check); for_each_chunk runs a policy over a whole
+// buffer with it, for_each_feature_chunk the encoder alone.
 
 #include "cider/autodiff/tape.hpp"
 #include "cider/core/env.hpp"
@@ -41,19 +42,28 @@ struct ObservationBatch {
   }
 };
 
+// Runs the encoder over every observation of `buf` in chunks of `chunk` columns, the batch keeping
+// the stored actions too when action_dim > 0: f(tape, features, first column) once per chunk.
+template <class T, class F>
+void for_each_feature_chunk(const Encoder<T>& encoder, const ParamStore<T>& store, const ReplayBuffer& buf, Eigen::Index chunk,
+                            ObservationBatch<T>& batch, int action_dim, F&& f) {
+  Tape<T> tape;
+  for (Eigen::Index start = 0; start < buf.size(); start += chunk) {
+    const Eigen::Index n = std::min(chunk, buf.size() - start);
+    batch.resize(buf.spec(), n, action_dim);
+    for (Eigen::Index j = 0; j < n; ++j) batch.set(buf, j, start + j);
+    tape.reset();
+    f(tape, batch.features(tape, encoder, store), start);
+  }
+}
+
 // Runs encoder + policy over every observation of `buf` in chunks of `chunk` columns:
 // f(tape, outputs, first column) once per chunk.
 template <class T, class F>
 void for_each_chunk(const Encoder<T>& encoder, const GaussianPolicy<T>& policy, const ParamStore<T>& store, const ReplayBuffer& buf,
                     Eigen::Index chunk, ObservationBatch<T>& batch, F&& f) {
-  Tape<T> tape;
-  for (Eigen::Index start = 0; start < buf.size(); start += chunk) {
-    const Eigen::Index n = std::min(chunk, buf.size() - start);
-    batch.resize(buf.spec(), n);
-    for (Eigen::Index j = 0; j < n; ++j) batch.set(buf, j, start + j);
-    tape.reset();
-    f(tape, policy.forward(tape, store, batch.features(tape, encoder, store)), start);
-  }
+  for_each_feature_chunk(encoder, store, buf, chunk, batch, 0,
+                         [&](Tape<T>& tape, const Var<T>& z, Eigen::Index start) { f(tape, policy.forward(tape, store, z), start); });
 }
 
 }  // namespace cider

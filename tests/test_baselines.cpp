@@ -396,6 +396,8 @@ TEST_CASE("DisCoRL: the student matches each of two clearly different experts on
   cfg.steps = 1500;
   cfg.batch = 128;
   cfg.run = quick_eval();
+  test::TempDir dir("cider_discorl_policies");
+  cfg.run.policy_dir = dir / "policies";
   DisCoRL<float> method(family.tasks(), data, experts, cfg, 6, nullptr);
   const auto& results = method.run();
   REQUIRE(results.size() == 2);
@@ -412,6 +414,16 @@ TEST_CASE("DisCoRL: the student matches each of two clearly different experts on
   CHECK(kl0 < 0.05);
   CHECK(kl1 < 0.05);
   CHECK(results[1].training_transitions == 800);
+
+  // Each stage's student is saved: the last is the current policy, and the first, put back,
+  // evaluates as it did after stage 0 (a fresh student each stage, so the two differ).
+  const PolicySnapshot<float> first = load_policy_snapshot<float>(stage_snapshot_dir(cfg.run.policy_dir, 0));
+  const PolicySnapshot<float> last = load_policy_snapshot<float>(stage_snapshot_dir(cfg.run.policy_dir, 1));
+  CHECK(last.actor == snapshot_policy(method.policy()).actor);
+  CHECK(last.encoder == snapshot_policy(method.policy()).encoder);
+  CHECK(first.actor != last.actor);
+  load_policy(method.policy(), first);
+  CHECK(method.evaluate_task(0) == results[0].eval_sets[0]);
 
   std::vector<PolicySnapshot<float>> wrong = experts;
   wrong[1].actor.conservativeResize(10);

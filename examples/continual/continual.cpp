@@ -8,7 +8,7 @@
 // Methods built on the online loop: cider, finetune, replay (Finetune+Replay), ewc (Finetune+EWC),
 // experts (single-task learners from scratch, which also save every stage's transitions and
 // policy). The offline methods bc, td3bc, sac_offline and discorl learn from an experts run's
-// output (--data). Every hyper-parameter has the paper's value by default, but for what a suite's
+// output (--data) and save each stage's policy to --out/policies/<kk>. Every hyper-parameter has the paper's value by default, but for what a suite's
 // presets set apart (suites.hpp: on the Bullet suites a BC term, and per preset the distillation
 // ratio, the early stop and the critic's entropy term); --preset quick shrinks networks and
 // budgets for short runs, --config FILE overrides any field (JSON, see --print-config). Progress
@@ -217,7 +217,8 @@ RunReport run_online(const std::string& method, const Suite& suite, const Contin
                          double(cfg.trainer.max_env_steps));
 }
 
-// An offline method's run on the data of the experts run in `data`; also writes offline_stages.json.
+// An offline method's run on the data of the experts run in `data`; also writes offline_stages.json
+// and each stage's policy to out/policies/<kk>.
 RunReport run_offline_method(const std::string& method, const Suite& suite, const ContinualConfig& cfg, const BaselineOptions& o,
                              const json& config, std::uint64_t seed, const std::string& out, const std::string& data) {
   if (data.empty())
@@ -228,7 +229,7 @@ RunReport run_offline_method(const std::string& method, const Suite& suite, cons
   check_expert_run(data, config, seed, method == "discorl");
   const ExpertRunData<float> d = load_expert_run<float>(data, task_names(suite), method == "discorl");
   StreamProgress progress(std::cerr);
-  const std::vector<OfflineStageResult> stages = run_offline(method, suite.tasks(), cfg, o, d, seed, &progress);
+  const std::vector<OfflineStageResult> stages = run_offline(method, suite.tasks(), cfg, o, d, seed, &progress, std::filesystem::path(out) / "policies");
   std::filesystem::create_directories(out);
   write_json_file(std::filesystem::path(out) / "offline_stages.json", offline_stages_json(stages));
   return make_run_report(method, config, seed, task_names(suite), stages, cfg.eval_sets, cfg.eval_episodes);

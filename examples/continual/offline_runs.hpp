@@ -58,12 +58,14 @@ inline void check_expert_run(const std::filesystem::path& data, const cider::jso
 template <class T>
 std::vector<cider::OfflineStageResult> run_offline(const std::string& method, const std::vector<cider::ContinualTask>& tasks,
                                                    const cider::ContinualConfig& cfg, const BaselineOptions& o,
-                                                   const cider::ExpertRunData<T>& data, std::uint64_t seed, cider::ProgressSink* progress) {
+                                                   const cider::ExpertRunData<T>& data, std::uint64_t seed, cider::ProgressSink* progress,
+                                                   const std::filesystem::path& policy_dir = {}) {
   using namespace cider;
   OfflineRunConfig run;
   run.eval_sets = cfg.eval_sets;
   run.eval_episodes = cfg.eval_episodes;
   run.loss_log_interval = o.offline.loss_log_interval;
+  run.policy_dir = policy_dir;
   if (method == "bc") {
     SequentialBcConfig c;
     c.model = cfg.rlpd.model;

@@ -1,7 +1,8 @@
 # The driver end to end on two PointReach tasks with a tiny budget: an experts run, every offline
 # baseline on its output (--data), Finetune+EWC and a summary of them all. Every run must write a
 # report.json with a 2 x 2 success matrix (2 evaluation sets per entry for task i <= stage k, null
-# above the diagonal); the offline runs also offline_stages.json and progress lines on stderr. Bad
+# above the diagonal); the offline runs also offline_stages.json, each stage's policy under
+# policies/ and progress lines on stderr. Bad
 # --data (none, missing, another method's run, another task order, a missing expert) must fail
 # with a message that says what is wrong.
 # cider_critic_check runs on the EWC run.
@@ -97,6 +98,9 @@ foreach(method bc td3bc sac_offline discorl)
     string(JSON steps GET "${j}" stages ${k} gradient_steps)
     if(NOT steps EQUAL 600)
       fail("${method}: stage ${k} took ${steps} gradient steps, expected 600 (--steps)")
+    endif()
+    if(NOT EXISTS "${WORK}/${method}/policies/0${k}/manifest.json")
+      fail("${method}: the policy after stage ${k} was not saved under policies/0${k}/")
     endif()
   endforeach()
   list(APPEND runs "${WORK}/${method}")

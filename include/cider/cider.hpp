@@ -61,6 +61,8 @@
 #include "cider/algo/config_json.hpp"
 #include "cider/algo/continual_config_json.hpp"
 #include "cider/algo/continual_report.hpp"
+#include "cider/algo/critic_check.hpp"
 #include "cider/algo/interactive_distillation.hpp"
 #include "cider/algo/online_trainer.hpp"
+#include "cider/algo/policy_snapshot.hpp"
 #include "cider/algo/rlpd.hpp"

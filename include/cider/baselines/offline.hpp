@@ -17,13 +17,16 @@
 // A gradient step is one minibatch: for the RL variants one critic update (the actor is updated
 // every second one: TD3's policy delay, RLPD's critic-actor ratio 2). Optimiser states carry over
 // between stages (except DisCoRL's fresh students). Step counts are fixed budgets: there is no
-// convergence test. Offline runs are not checkpointed. The log gets a progress line per point of
-// the loss curve (every loss_log_interval steps) and a summary line per stage.
+// convergence test. Offline runs are not checkpointed; with OfflineRunConfig::policy_dir set, the
+// deployable policy after stage k is saved to stage_snapshot_dir(policy_dir, k). The log gets a
+// progress line per point of the loss curve (every loss_log_interval steps) and a summary line
+// per stage.
 // expert_run.hpp loads the datasets and experts an experts run saved; offline_report.hpp makes
 // the RunReport.
 
 #include "cider/algo/distillation_step.hpp"
 #include "cider/algo/interactive_distillation.hpp"
+#include "cider/algo/policy_snapshot.hpp"
 #include "cider/losses/bc.hpp"
 #include "cider/baselines/td3bc.hpp"
 
@@ -37,6 +40,7 @@ struct OfflineRunConfig {
   int eval_sets = 5;
   int eval_episodes = 20;           // per set
   long long loss_log_interval = 1000;  // gradient steps per point of the loss curve (0: none)
+  std::filesystem::path policy_dir;    // when set, each stage's policy is saved to <policy_dir>/<kk>
 
   void validate() const {
     if (eval_sets <= 0 || eval_episodes <= 0) throw std::invalid_argument("OfflineRunConfig: eval_sets and eval_episodes must be positive");
@@ -71,6 +75,7 @@ class OfflineSequence {
       if (progress_) progress_->note("", "=== " + method_ + " stage " + std::to_string(k + 1) + "/" + std::to_string(tasks_.size()) + ": " + r.task + " ===");
       train_stage(k, r);
       for (std::size_t i = 0; i <= k; ++i) r.eval_sets.push_back(evaluate_task(i));
+      if (!run_.policy_dir.empty()) save_policy_snapshot(snapshot_policy(policy()), stage_snapshot_dir(run_.policy_dir, k));
       r.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
       if (progress_) log_stage(r);
       results_.push_back(std::move(r));
@@ -314,56 +319,6 @@ class SequentialOfflineRL : public OfflineSequence<T> {
   Rlpd<T> learner_;
   std::unique_ptr<Td3Bc<T>> td3bc_;
 };
-
-// Encoder and actor parameters of one policy (an expert, for DisCoRL).
-template <class T>
-struct PolicySnapshot {
-  VectorX<T> encoder, actor;
-};
-
-template <class T>
-PolicySnapshot<T> snapshot_policy(const ActorCritic<T>& m) {
-  return {m.store.values(m.store.require_group(groups::encoder)), m.store.values(m.store.require_group(groups::actor))};
-}
-
-// Loads a snapshot into a model of the same architecture; `what` names the snapshot in errors.
-template <class T>
-void load_policy(ActorCritic<T>& m, const PolicySnapshot<T>& s, const std::string& what = "policy snapshot") {
-  VectorX<T>& enc = m.store.values(m.store.require_group(groups::encoder));
-  VectorX<T>& act = m.store.values(m.store.require_group(groups::actor));
-  if (s.encoder.size() != enc.size() || s.actor.size() != act.size())
-    throw std::invalid_argument(what + " has " + std::to_string(s.encoder.size()) + " encoder and " + std::to_string(s.actor.size()) +
-                                " actor parameters, the model " + std::to_string(enc.size()) + " and " + std::to_string(act.size()) +
-                                " (a different architecture?)");
-  enc = s.encoder;
-  act = s.actor;
-}
-
-template <class T>
-void save_policy_snapshot(const PolicySnapshot<T>& s, const std::filesystem::path& dir) {
-  CheckpointWriter w(dir);
-  w.add_matrix(groups::encoder, s.encoder);
-  w.add_matrix(groups::actor, s.actor);
-  w.meta() = json{{"kind", "cider.policy_snapshot"}};
-  w.commit();
-}
-
-template <class T>
-PolicySnapshot<T> load_policy_snapshot(const std::filesystem::path& dir) {
-  const CheckpointReader r(dir);
-  const std::string where = (dir / "manifest.json").string() + ": meta";
-  if (json_get<std::string>(r.meta(), "kind", where) != "cider.policy_snapshot")
-    throw std::runtime_error(where + ": kind is not 'cider.policy_snapshot'");
-  const Matrix<T> e = r.matrix<T>(groups::encoder), a = r.matrix<T>(groups::actor);
-  return {Eigen::Map<const VectorX<T>>(e.data(), e.size()), Eigen::Map<const VectorX<T>>(a.data(), a.size())};
-}
-
-// Where expert_snapshot_hooks saves the policy of task number k (0-based): <run_dir>/experts/<kk>.
-inline std::filesystem::path expert_snapshot_dir(const std::filesystem::path& run_dir, std::size_t k) {
-  char name[24];
-  std::snprintf(name, sizeof name, "%02zu", k);
-  return run_dir / "experts" / name;
-}
 
 // Hooks for an InteractiveDistillation run of independent experts (distill = false,
 // scratch_every_stage = true, ArchiveConfig capacity 0): after each stage's training the policy

@@ -1,16 +1,19 @@
 #!/usr/bin/env bash
-# Reproduces the Bullet six-task results in docs/results.md (quick preset, perception
-# observations, the scripted operator in the loop): CIDER, Finetune, Finetune + Replay, the
+# Reproduces the Bullet six-task results in docs/results.md (perception observations, the scripted
+# operator in the loop) with the preset PRESET (default quick; PRESET=paper for the paper preset's
+# sections, about an hour per six-task run here): CIDER, Finetune, Finetune + Replay, the
 # single-task experts and DisCoRL (distilled from those experts) over SEEDS (default 1 2 3 4 5),
-# EWC and the other offline baselines on seed 1, the ablations over ABLATION_SEEDS (default
-# 1 2 3; ABLATION_SEEDS="" skips them), then summary tables and figures. Runs JOBS (default 2) single-threaded runs at a time; each run's log is next to its
-# report. Re-running skips finished runs and resumes unfinished online ones; two instances (e.g.
-# pinned to different CPUs) share the queue without running the same run twice.
+# EWC and the other offline baselines on seed 1, the ablations over ABLATION_SEEDS (default 1 2 3;
+# ABLATION_SEEDS="" skips them), then summary tables and figures. Runs JOBS (default 2)
+# single-threaded runs at a time; each run's log is next to its report. Re-running skips finished
+# runs and resumes unfinished online ones; two instances (e.g. pinned to different CPUs) share the
+# queue without running the same run twice.
 # Usage: scripts/bullet_results.sh [build dir] [output dir]
 set -euo pipefail
 build=${1:-build}
 out=${2:-runs/bullet}
 jobs=${JOBS:-2}
+preset=${PRESET:-quick}
 bin="$(realpath "$build/examples/continual/cider_continual")"
 mkdir -p "$out"
 cd "$out"
@@ -21,12 +24,12 @@ run() {  # run <name> <driver arguments...>
   if [ -f "$name/report.json" ]; then return; fi
   exec 9> "$name.lock"  # another instance of this script may be running the same queue
   flock -n 9 || { echo "$name: running in another instance, skipped"; return 0; }
-  "$bin" run --suite bullet --preset quick --out "$name" "$@" > "$name.log" 2>&1 || { echo "FAILED: $name (see $out/$name.log)"; return 1; }
+  "$bin" run --suite bullet --preset "$preset" --out "$name" "$@" > "$name.log" 2>&1 || { echo "FAILED: $name (see $out/$name.log)"; return 1; }
   exec 9>&-
   echo "$name: $(grep 'final average' "$name.log")"
 }
 export -f run
-export bin out
+export bin out preset
 
 # The experts runs record the transitions DisCoRL and the offline methods learn from.
 seeds=(${SEEDS:-1 2 3 4 5})

@@ -54,12 +54,13 @@ inline void check_expert_run(const std::filesystem::path& data, const cider::jso
 }
 
 // Runs one offline method over the tasks with the data of an experts run; settings from cfg as
-// in the paper (the same networks, batch and Adam; DisCoRL distils like CIDER) and from `o`.
+// in the paper (the same networks, batch and Adam; DisCoRL distils like CIDER) and from `o`;
+// each stage's policy is saved to <policy_dir>/<kk> (OfflineRunConfig::policy_dir).
 template <class T>
 std::vector<cider::OfflineStageResult> run_offline(const std::string& method, const std::vector<cider::ContinualTask>& tasks,
                                                    const cider::ContinualConfig& cfg, const BaselineOptions& o,
                                                    const cider::ExpertRunData<T>& data, std::uint64_t seed, cider::ProgressSink* progress,
-                                                   const std::filesystem::path& policy_dir = {}) {
+                                                   const std::filesystem::path& policy_dir) {
   using namespace cider;
   OfflineRunConfig run;
   run.eval_sets = cfg.eval_sets;

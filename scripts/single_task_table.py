@@ -1,12 +1,12 @@
 #!/usr/bin/env python3
 """The single-task table of docs/results.md from run directories <variant>-s<seed>/report.json.
 
-Usage: single_task_table.py DIR [--from-criterion] [--late STEPS] [label=prefix ...]
+Usage: single_task_table.py DIR [--from-criterion] [--late STEPS] [--seeds 1,2,...] [label=prefix ...]
 (default variants: the ones single_task_results.sh runs)
 Per task: the deterministic success S on the 5 x 20 evaluation sets per seed (%), then (a, b):
 a = runs at >= 95%, b = runs that, once an evaluation reached >= 90%, never evaluated below 80%.
 With --from-criterion, b counts from the stage criterion instead (two evaluations in a row at >= 90%).
-With --late STEPS, a line per variant after the table: of the evaluations at >= STEPS env steps, how
+With --seeds, only those seeds' runs (to pair variants run on fewer seeds). With --late STEPS, a line per variant after the table: of the evaluations at >= STEPS env steps, how
 many fell below 90%, and the env steps of the last evaluation below 90% in any run."""
 import glob, json, os, re, sys
 from curve_stats import first_good
@@ -17,10 +17,11 @@ DEFAULT = ['RLPD as in the paper=base', 'gamma 0.99=g99', 'bc_weight 0.1=bc01', 
            'chip tray alone, bc_weight 1=tray-expbc']
 
 
-def runs(root, prefix):
+def runs(root, prefix, seeds=None):
     out = []
     for d in sorted(glob.glob(os.path.join(root, prefix + '-s*'))):
-        if re.search(r'-s\d+$', d) and os.path.exists(d + '/report.json'):
+        m = re.search(r'-s(\d+)$', d)
+        if m and os.path.exists(d + '/report.json') and (seeds is None or int(m.group(1)) in seeds):
             out.append(json.load(open(d + '/report.json')))
     return out
 
@@ -60,13 +61,16 @@ def main():
     late = None
     if '--late' in args:
         i = args.index('--late'); late = float(args[i + 1]); del args[i:i + 2]
+    seeds = None
+    if '--seeds' in args:
+        i = args.index('--seeds'); seeds = {int(x) for x in args[i + 1].split(',')}; del args[i:i + 2]
     root = args[0] if args else '.'
     print('| variant | runs | ' + ' | '.join(TASKS) + ' | >= 95% | holds |')
     print('|' + '---|' * (len(TASKS) + 4))
     notes = []
     for arg in args[1:] or DEFAULT:
         label, prefix = arg.split('=', 1)
-        reports = runs(root, prefix)
+        reports = runs(root, prefix, seeds)
         cells, good, stable, n = [], 0, 0, 0
         for t in TASKS:
             rates, g, s = cell(reports, t, in_a_row)

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The table of docs/results.md "Finetune + Replay with the encoder frozen for one stage" from the kept reports.
+"""The table of docs/results.md "The encoder is not where Replay forgets" from the kept reports.
 
 Usage: replay_stage_table.py [docs/data]
 Every row but the whole run's is one stage of Finetune + Replay (paper preset) resumed from the
@@ -32,16 +32,13 @@ print('|---|---|---|---|---|' + '---|' * 5)
 for k in (5, 6):
     for seed in range(1, 6):
         whole = report(B, VARIANTS[0][1] % seed)
-        rows = []
-        for label, pattern in VARIANTS:
-            r = whole if pattern == VARIANTS[0][1] else report(B, pattern % (k, seed))
-            if r and len(r['stages']) >= k:
-                rows.append((label, r))
-        if len(rows) < 2: continue  # only the whole run: no resumed stage of this seed
+        resumed = [(label, report(B, pattern % (k, seed))) for label, pattern in VARIANTS[1:]]
+        resumed = [(label, r) for label, r in resumed if r and len(r['stages']) >= k]
+        if not whole or not resumed: continue
         before = [100 * whole['success_matrix']['mean'][i][k - 2] for i in range(k - 1)]
-        for label, r in rows:
+        for label, r in [(VARIANTS[0][0], whole)] + resumed:
             s, mean = row(r, k)
             earlier = ['%.0f (%.0f)' % (s[i], before[i]) for i in range(k - 1)] + [''] * (5 - (k - 1))
             print('| %d (%s) | %d | %s | %.0f | %.0f | %s |' % (k, SHORT[k - 1], seed, label, s[k - 1], mean, ' | '.join(earlier)))
 print()
-print('(in brackets: the task\'s S before the stage, from the whole run)')
+print("(In brackets: the task's S before the stage, from the whole run.)")

@@ -6,7 +6,8 @@ Usage: single_task_table.py DIR [--from-criterion] [--late STEPS] [--seeds 1,2,.
 Per task: the deterministic success S on the 5 x 20 evaluation sets per seed (%), then (a, b):
 a = runs at >= 95%, b = runs that, once an evaluation reached >= 90%, never evaluated below 80%.
 With --from-criterion, b counts from the stage criterion instead (two evaluations in a row at >= 90%).
-With --seeds, only those seeds' runs (to pair variants run on fewer seeds). With --late STEPS, a line per variant after the table: of the evaluations at >= STEPS env steps, how
+With --seeds, only those seeds' runs (to pair variants run on fewer seeds).
+With --late STEPS, a line per variant after the table: of the evaluations at >= STEPS env steps, how
 many fell below 90%, and the env steps of the last evaluation below 90% in any run."""
 import glob, json, os, re, sys
 from curve_stats import first_good

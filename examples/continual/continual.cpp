@@ -8,10 +8,11 @@
 // Methods built on the online loop: cider, finetune, replay (Finetune+Replay), ewc (Finetune+EWC),
 // experts (single-task learners from scratch, which also save every stage's transitions and
 // policy). The offline methods bc, td3bc, sac_offline and discorl learn from an experts run's
-// output (--data) and save each stage's policy to --out/policies/<kk>. Every hyper-parameter has the paper's value by default, but for what a suite's
-// presets set apart (suites.hpp: on the Bullet suites a BC term, and per preset the distillation
-// ratio, the early stop and the critic's entropy term); --preset quick shrinks networks and
-// budgets for short runs, --config FILE overrides any field (JSON, see --print-config). Progress
+// output (--data) and save each stage's policy to --out/policies/<kk>. Every hyper-parameter has
+// the paper's value by default, but for what a suite's presets set apart (suites.hpp: on the
+// Bullet suites a BC term, and per preset the distillation ratio, the early stop and the critic's
+// entropy term); --preset quick shrinks networks and budgets for short runs, --config FILE
+// overrides any field (JSON, see --print-config). Progress
 // goes to stderr; after every stage of an online method the learner, archives and progress are
 // saved under --out, and re-running the same command resumes after the last completed stage
 // (offline runs start over). With --actors N (online methods) every stage's episodes come from N

@@ -2,9 +2,8 @@
 # baseline on its output (--data), Finetune+EWC and a summary of them all. Every run must write a
 # report.json with a 2 x 2 success matrix (2 evaluation sets per entry for task i <= stage k, null
 # above the diagonal); the offline runs also offline_stages.json, each stage's policy under
-# policies/ and progress lines on stderr. Bad
-# --data (none, missing, another method's run, another task order, a missing expert) must fail
-# with a message that says what is wrong.
+# policies/ and progress lines on stderr. Bad --data (none, missing, another method's run, another
+# task order, a missing expert) must fail with a message that says what is wrong.
 # cider_critic_check runs on the EWC run.
 #   cmake -DDRIVER=<cider_continual> -DCRITIC_CHECK=<cider_critic_check> -DWORK=<scratch directory> -P test_baselines_driver.cmake
 cmake_minimum_required(VERSION 3.19)  # string(JSON)

@@ -155,3 +155,57 @@ TEST_CASE("Finetune+Replay mixes every old transition into the replay buffer; sc
   ActorCritic<float> fresh(family2.envs[0]->observation_spec(), 2, scratch.rlpd.model, derive_seed(7, seed_streams::stage_initialisation, 1));
   CHECK(actor_at_start[1] == fresh.store.values(fresh.store.require_group(groups::actor)));
 }
+
+namespace {
+// Of the learner's last batch (the actor's), how many online columns are copies of a preloaded row
+// of the stage's buffer (rows [0, preloaded)) and how many of a row after them (a column matches a
+// row by state and action: the policy's actions are continuous, so no two rows share both).
+std::pair<int, int> actor_rows(InteractiveDistillation<float>& m, OnlineTrainer<float>& trainer) {
+  Eigen::Index preloaded = 0;
+  for (const Archive& a : m.archives().archives()) preloaded += a.transitions.size();
+  const Batch<float>& b = m.learner().last_batch();
+  const ReplayBuffer& online = trainer.online();
+  int old_rows = 0, own_rows = 0;
+  for (Eigen::Index j = 0; j < b.demo_begin; ++j)
+    for (Eigen::Index i = 0; i < online.size(); ++i)
+      if (online.states().col(i) == b.state.col(j) && online.actions().col(i) == b.action.col(j)) {
+        (i < preloaded ? old_rows : own_rows) += 1;
+        break;
+      }
+  return {old_rows, own_rows};
+}
+}  // namespace
+
+TEST_CASE("Finetune+Replay without replay to the actor: the critics learn from the old tasks' rows, the actor's RL loss only from its own") {
+  test::TempDir dir("cider_continual_replay_actor");
+  ContinualConfig cfg = small_config(false);
+  cfg.replay_old = true;
+  cfg.archive.capacity = 0;
+  cfg.trainer.max_env_steps = 300;
+  cfg.trainer.stop_on_success = false;
+  const auto run = [&](bool to_actor, std::vector<std::pair<int, int>>& seen, std::vector<VectorX<float>>& actors) {
+    ContinualConfig c = cfg;
+    c.replay_to_actor = to_actor;
+    PointReachTasks family(2);
+    InteractiveDistillation<float> method(family.tasks(), c, 6, dir.path / (to_actor ? "all" : "own"), nullptr);
+    StageHooks<float> hooks;
+    hooks.after_training = [&](InteractiveDistillation<float>& m, std::size_t, OnlineTrainer<float>& trainer) {
+      seen.push_back(actor_rows(m, trainer));
+      const ParamStore<float>& store = m.learner().model().store;
+      actors.push_back(store.values(store.require_group(groups::actor)));
+    };
+    method.set_hooks(hooks);
+    method.run();
+  };
+  std::vector<std::pair<int, int>> all_seen, own_seen;
+  std::vector<VectorX<float>> all, own;
+  run(true, all_seen, all);
+  run(false, own_seen, own);
+  REQUIRE(own_seen.size() == 2);
+  CHECK(own[0] == all[0]);  // nothing preloaded in stage 0: the same run
+  CHECK(own[1] != all[1]);
+  CHECK(all_seen[1].first > 0);  // the actor's batch is the critics': old rows too
+  CHECK(own_seen[1].first == 0);
+  CHECK(own_seen[1].second > 0);
+  CHECK(own_seen[1].second == all_seen[1].first + all_seen[1].second);  // every online column found
+}

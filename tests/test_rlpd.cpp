@@ -161,6 +161,38 @@ TEST_CASE("symmetric sampling takes half the batch from each buffer, or all from
   CHECK_THROWS_AS(sample_symmetric(empty, empty, b, rng), std::logic_error);
 }
 
+TEST_CASE("the actor's batch can keep its online half to the rows after a preloaded prefix") {
+  const ObservationSpec spec{1, {}};
+  ReplayBuffer online(spec, 2, 100), demo(spec, 2, 100);
+  for (int i = 0; i < 40; ++i) online.add(make_obs(spec, float(i)), Vector::Zero(2), 0, make_obs(spec, float(i)), false, false, false);
+  for (int i = 0; i < 10; ++i) demo.add(make_obs(spec, -1), Vector::Zero(2), 0, make_obs(spec, -1), false, false, true);
+  std::mt19937_64 rng(3);
+  Batch<float> b;
+  b.resize(spec, 2, 64);
+  sample_symmetric(online, demo, b, rng, 30);
+  CHECK(b.demo_begin == 32);
+  CHECK(b.state.leftCols(32).minCoeff() >= 30.0f);
+  CHECK((b.state.rightCols(32).array() == -1.0f).all());
+  sample_symmetric(online, demo, b, rng, 40);  // no row after the prefix yet: all from the demonstrations
+  CHECK(b.demo_begin == 0);
+  CHECK((b.state.array() == -1.0f).all());
+
+  Rlpd<double> learner(spec, 2, tiny_config(), 5);
+  learner.step(online, demo);
+  const Eigen::Index half = learner.last_batch().demo_begin;
+  REQUIRE(half > 0);
+  CHECK(learner.last_batch().state.leftCols(half).minCoeff() < 30.0);  // the critics' batch: every row (8 draws of 40 rows)
+  for (int i = 0; i < 5; ++i) {
+    learner.step(online, demo, 30);
+    CHECK(learner.last_batch().state.leftCols(half).minCoeff() >= 30.0);
+  }
+  ReplayBuffer ring(spec, 2, 20);
+  for (int i = 0; i < 25; ++i) ring.add(make_obs(spec, float(i)), Vector::Zero(2), 0, make_obs(spec, float(i)), false, false, false);
+  CHECK(ring.wrapped());
+  CHECK_THROWS_WITH_AS(learner.step(ring, demo, 10), doctest::Contains("wrapped"), std::logic_error);
+  CHECK_NOTHROW(learner.step(ring, demo));
+}
+
 TEST_CASE("TD target and critic loss equal the hand computation with constant critics") {
   const ObservationSpec spec{3, {}};
   RlpdConfig cfg = tiny_config();

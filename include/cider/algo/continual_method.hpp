@@ -48,6 +48,9 @@ class ReplayPolicy {
   virtual Eigen::Index preload_size(const ArchiveStore& archives) const = 0;
   // Appends them to the stage's fresh online buffer before training; the stage's own archive skips them.
   virtual void preload(const ArchiveStore& archives, ReplayBuffer& online) const = 0;
+  // Whether the actor's RL loss sees them too (false: only the stage's own transitions and its
+  // demonstrations; the critics see every row either way).
+  virtual bool actor_sees_preloaded() const { return true; }
 };
 
 template <class T>

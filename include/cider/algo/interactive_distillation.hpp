@@ -35,6 +35,7 @@ struct ContinualConfig {
   ArchiveConfig archive;
   bool distill = true;
   bool replay_old = false;
+  bool replay_to_actor = true;  // with replay_old: the actor's RL loss sees the replayed transitions too
   DistillLoss loss = DistillLoss::ReverseKL;
   TaskSampling sampling = TaskSampling::Balanced;
   double distill_ratio = 1.0;  // u_ID / u_RL
@@ -53,6 +54,7 @@ struct ContinualConfig {
     v.section("archive", c.archive);
     v.value("distill", c.distill);
     v.value("replay_old", c.replay_old);
+    v.value("replay_to_actor", c.replay_to_actor);
     v.value("loss", c.loss);
     v.value("sampling", c.sampling);
     v.number("distill_ratio", c.distill_ratio, Range::closed(0, 1000));
@@ -138,7 +140,7 @@ class InteractiveDistillation {
   static ContinualMethod<T> method_from_config(const ContinualConfig& c) {
     ContinualMethod<T> m;
     if (c.distill) m.retention = std::make_shared<TeacherDistillation<T>>(c.loss, c.sampling, c.distill_batch);
-    if (c.replay_old) m.replay = std::make_shared<ArchiveReplay>();
+    if (c.replay_old) m.replay = std::make_shared<ArchiveReplay>(c.replay_to_actor);
     return m;
   }
 
@@ -191,6 +193,7 @@ class InteractiveDistillation {
     OnlineTrainer<T> trainer(*task.env, task.op, *learner_, tc, derive_seed(seed_, seed_streams::stage_trainer, k), progress_);
     if (method_.replay) method_.replay->preload(archives_, trainer.online());
     const Eigen::Index preloaded = trainer.online().size();
+    if (method_.replay && !method_.replay->actor_sees_preloaded()) trainer.set_actor_online_begin(preloaded);
     const std::unique_ptr<EpisodeSource<T>> source = episode_sources_ ? episode_sources_(k, trainer) : nullptr;
     trainer.set_episode_source(source.get());
 

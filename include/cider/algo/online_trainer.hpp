@@ -206,6 +206,9 @@ class OnlineTrainer {
   void set_extra_metrics(ExtraMetrics f) { extra_metrics_ = std::move(f); }
   // Episodes from `source` (not owned; nullptr: the trainer's own env) from the next run() on.
   void set_episode_source(EpisodeSource<T>* source) { source_ = source; }
+  // From the next learner step on, the actor's batches take their online half only from online()'s
+  // rows from `begin` on (0, the default: from every row; Rlpd::step).
+  void set_actor_online_begin(Eigen::Index begin) { actor_online_begin_ = begin; }
 
   // Trains until the success criterion holds (if stop_on_success) or the env-step budget is spent.
   const TrainerState& run() {
@@ -432,7 +435,7 @@ class OnlineTrainer {
       done = s.terminated || s.truncated;
       obs = s.observation;
       if (state_.env_steps + 1 > config_.learning_starts)
-        for (int u = 0; u < config_.learner_steps_per_env_step; ++u) after_learner_step(learner_.step(online_, demo_));
+        for (int u = 0; u < config_.learner_steps_per_env_step; ++u) after_learner_step(learner_.step(online_, demo_, actor_online_begin_));
       count_env_steps(1, s.intervened ? 1 : 0);
     }
     count_episode(success);
@@ -482,6 +485,7 @@ class OnlineTrainer {
   AfterLearnerStep after_step_;
   ExtraMetrics extra_metrics_;
   EpisodeSource<T>* source_ = nullptr;
+  Eigen::Index actor_online_begin_ = 0;
   std::chrono::steady_clock::time_point run_start_;
   double wall_before_ = 0;
 };

@@ -88,14 +88,21 @@ class Rlpd {
     for (const CameraSpec& c : spec.cameras) crops_.emplace_back(c.channels, c.height, c.width, config_.augment_pad);
   }
 
-  // One learner step (critic_actor_ratio updates) on fresh symmetric batches.
-  RlpdStats step(const ReplayBuffer& online, const ReplayBuffer& demo) {
+  // One learner step (critic_actor_ratio updates) on fresh symmetric batches. The actor and the
+  // temperature update on the last critic batch; with actor_online_begin > 0 on a batch of their
+  // own whose online half comes only from the online buffer's rows from actor_online_begin on
+  // (e.g. a stage's own transitions after replayed ones; the buffer must not have wrapped).
+  RlpdStats step(const ReplayBuffer& online, const ReplayBuffer& demo, Eigen::Index actor_online_begin = 0) {
+    if (actor_online_begin > 0 && online.wrapped())
+      throw std::logic_error("Rlpd::step: the actor's rows from " + std::to_string(actor_online_begin) +
+                             " on are not the newest: the online buffer has wrapped");
     normal_.reset();  // the generator alone then determines the step (checkpoints store it)
     RlpdStats stats;
     for (int i = 0; i < config_.critic_actor_ratio; ++i) {
       sample(online, demo);
       stats.critic_loss = critic_update(batch_);
     }
+    if (actor_online_begin > 0) sample(online, demo, actor_online_begin);
     actor_and_temperature_update(batch_, stats);
     stats.temperature = double(model_.alpha());
     stats.target_mean = last_target_mean_;
@@ -189,8 +196,8 @@ class Rlpd {
   }
 
   // Draws a fresh symmetric batch (with augmentation) into the learner's own batch.
-  const Batch<T>& sample(const ReplayBuffer& online, const ReplayBuffer& demo) {
-    sample_symmetric(online, demo, batch_, rng_);
+  const Batch<T>& sample(const ReplayBuffer& online, const ReplayBuffer& demo, Eigen::Index online_begin = 0) {
+    sample_symmetric(online, demo, batch_, rng_, online_begin);
     for (std::size_t c = 0; c < crops_.size(); ++c) {
       crops_[c].apply(batch_.image[c], rng_);
       crops_[c].apply(batch_.next_image[c], rng_);
@@ -226,6 +233,8 @@ class Rlpd {
 
   ActorCritic<T>& model() { return model_; }
   const ActorCritic<T>& model() const { return model_; }
+  // The batch the last update drew (after step(): the actor's).
+  const Batch<T>& last_batch() const { return batch_; }
   const RlpdConfig& config() const { return config_; }
   const RoutingReport& routing_report() const { return report_; }
   std::mt19937_64& rng() { return rng_; }

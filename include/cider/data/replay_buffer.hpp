@@ -95,12 +95,15 @@ class ReplayBuffer {
     ++added_;
   }
 
-  // Fills columns [offset, offset + count) of batch with uniformly drawn transitions.
+  // Fills columns [offset, offset + count) of batch with transitions drawn uniformly from rows
+  // [begin, size()) (a ring that has not wrapped keeps its rows in the order they were added).
   template <class T>
-  void sample_into(Batch<T>& batch, Eigen::Index offset, Eigen::Index count, std::mt19937_64& rng) const {
+  void sample_into(Batch<T>& batch, Eigen::Index offset, Eigen::Index count, std::mt19937_64& rng, Eigen::Index begin = 0) const {
     if (count == 0) return;
     if (size_ == 0) throw std::logic_error("ReplayBuffer: sampling from an empty buffer");
-    std::uniform_int_distribution<Eigen::Index> pick(0, size_ - 1);
+    if (begin < 0 || begin >= size_)
+      throw std::logic_error("ReplayBuffer: sampling from row " + std::to_string(begin) + " of a buffer of " + std::to_string(size_));
+    std::uniform_int_distribution<Eigen::Index> pick(begin, size_ - 1);
     for (Eigen::Index j = offset; j < offset + count; ++j) copy_into(batch, j, pick(rng));
   }
 
@@ -137,6 +140,8 @@ class ReplayBuffer {
   Eigen::Index capacity() const { return action_.cols(); }
   long long total_added() const { return added_; }
   bool empty() const { return size_ == 0; }
+  // Whether the ring has overwritten a row (its rows are then no longer in the order they were added).
+  bool wrapped() const { return added_ > size_; }
   void clear() { next_ = size_ = 0; added_ = 0; }
   const ObservationSpec& spec() const { return spec_; }
   int action_dim() const { return action_dim_; }
@@ -292,14 +297,16 @@ class ReplayBuffer {
 };
 
 // RLPD's symmetric sampling: half the batch from the online buffer, half from the demonstration
-// buffer. If one of them is empty the other fills the whole batch.
+// buffer. If one of them is empty the other fills the whole batch. With online_begin > 0 the online
+// half comes from the online buffer's rows [online_begin, size()) only (none yet: as if it were empty).
 template <class T>
-void sample_symmetric(const ReplayBuffer& online, const ReplayBuffer& demo, Batch<T>& batch, std::mt19937_64& rng) {
+void sample_symmetric(const ReplayBuffer& online, const ReplayBuffer& demo, Batch<T>& batch, std::mt19937_64& rng,
+                      Eigen::Index online_begin = 0) {
   const Eigen::Index n = batch.size();
   Eigen::Index from_online = n / 2;
   if (demo.empty()) from_online = n;
-  if (online.empty()) from_online = 0;
-  online.sample_into(batch, 0, from_online, rng);
+  if (online.size() <= online_begin) from_online = 0;
+  online.sample_into(batch, 0, from_online, rng, online_begin);
   demo.sample_into(batch, from_online, n - from_online, rng);
   batch.demo_begin = from_online;
 }

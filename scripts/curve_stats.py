@@ -22,6 +22,16 @@ def first_good(stage, in_a_row=1):
     return c, next((i for i in range(in_a_row - 1, len(c)) if min(c[i - in_a_row + 1:i + 1]) >= 0.9), None)
 
 
+def thinned(stage, every, offset=0):
+    """The same stage with only its first evaluation at or after each offset + k * every env steps
+    (as if evaluated every `every` steps from `offset` on; the evaluation at step 0 stays)."""
+    c = stage['learning_curve']
+    x = c['env_steps']
+    keep = [i for i in range(len(x)) if i == 0 or (x[i] - offset) // every > (x[i - 1] - offset) // every]
+    curve = {k: [v[i] for i in keep] if isinstance(v, list) and len(v) == len(c['env_steps']) else v for k, v in c.items()}
+    return dict(stage, learning_curve=curve)
+
+
 def after_first_good(stage):
     """The evaluations after the stage's first >= 90% (none if it never got there)."""
     c, first = first_good(stage)

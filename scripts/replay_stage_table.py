@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The table of docs/results.md "The encoder is not where Replay forgets" from the kept reports.
+"""The tables of docs/results.md "The encoder is not where Replay forgets" from the kept reports.
 
 Usage: replay_stage_table.py [docs/data]
 Every row but the whole run's is one stage of Finetune + Replay (paper preset) resumed from the
@@ -7,6 +7,8 @@ state its seed's paper-noent-replay-sS run had when that stage began, with one c
   replay-stageK-ctl-sS   the preset as is (a control: does the resumed stage repeat the run's own?)
   replay-stageK-fix-sS   the encoder never updated in that stage (fixed_encoder.json: the critic's
                          gradient routed to the critic heads only)
+  replay-stageK-own-sS   the actor's RL loss kept to the stage's own transitions and demonstrations
+                         (actor_own.json: replay_to_actor false; the critics still see every task's)
 Per row: the stage's new task's S and its evaluations' mean, then every earlier task's S after the
 stage (%), beside what it was before the stage.
 """
@@ -17,7 +19,8 @@ B = sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.path.dirname(__file__)
 SHORT = ['socket', 'toothbrush', 'phone box', 'connector', 'safety hook', 'chip tray']
 VARIANTS = [('the run itself', 'paper-noent-replay-s%d'),
             ('resumed, as is', 'replay-stage%d-ctl-s%d'),
-            ('resumed, encoder frozen in the stage', 'replay-stage%d-fix-s%d')]
+            ('resumed, encoder frozen in the stage', 'replay-stage%d-fix-s%d'),
+            ("resumed, the actor's RL loss on the stage's own task only", 'replay-stage%d-own-s%d')]
 
 
 def row(r, k):

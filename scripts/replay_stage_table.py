@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""The tables of docs/results.md "The encoder is not where Replay forgets" from the kept reports.
+"""The table of docs/results.md "The encoder is not where Replay forgets, and the critics do not pull
+it away" from the kept reports.
 
 Usage: replay_stage_table.py [docs/data]
 Every row but the whole run's is one stage of Finetune + Replay (paper preset) resumed from the

@@ -44,6 +44,7 @@ rows('CIDER, paper preset, no early stop, Polyak average 0.001', '--method cider
 rows('CIDER, paper preset, no early stop, best evaluation handed over', '--method cider --preset paper --config before_best.json', ['bullet-paper/paper-best-s%d' % s for s in range(1, 6)])
 rows('CIDER, paper preset, no early stop, best evaluation handed over, no entropy term in the backup', '--method cider --preset paper --config before_best_noent.json', ['bullet-paper/paper-noent-s%d' % s for s in range(1, 6)])
 rows('CIDER, paper preset as now (no early stop, best evaluation handed over, no entropy term, ratio 1)', '--method cider --preset paper', ['bullet-paper/paper-noent-r1-s%d' % s for s in range(1, 6)])
+rows('CIDER, paper preset with the entropy term in the critic\'s target', '--method cider --preset paper --config paper_entropy.json', ['bullet-paper/paper-entropy-s%d' % s for s in range(1, 6)])
 rows('Finetune, paper preset as now', '--method finetune --preset paper', ['bullet-paper/paper-noent-finetune-s%d' % s for s in range(1, 6)])
 rows('Finetune + Replay, paper preset as now', '--method replay --preset paper', ['bullet-paper/paper-noent-replay-s%d' % s for s in range(1, 6)])
 rows('DisCoRL, paper preset as now', '--method discorl --preset paper --data paper-experts-sS', ['bullet-paper/paper-discorl-s%d' % s for s in range(1, 6)])

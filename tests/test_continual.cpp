@@ -161,8 +161,7 @@ namespace {
 // of the stage's buffer (rows [0, preloaded)) and how many of a row after them (a column matches a
 // row by state and action: the policy's actions are continuous, so no two rows share both).
 std::pair<int, int> actor_rows(InteractiveDistillation<float>& m, OnlineTrainer<float>& trainer) {
-  Eigen::Index preloaded = 0;
-  for (const Archive& a : m.archives().archives()) preloaded += a.transitions.size();
+  const Eigen::Index preloaded = m.method().replay->preload_size(m.archives());  // the stage's archives: tasks < k
   const Batch<float>& b = m.learner().last_batch();
   const ReplayBuffer& online = trainer.online();
   int old_rows = 0, own_rows = 0;

@@ -181,7 +181,7 @@ TEST_CASE("the actor's batch can keep its online half to the rows after a preloa
   learner.step(online, demo);
   const Eigen::Index half = learner.last_batch().demo_begin;
   REQUIRE(half > 0);
-  CHECK(learner.last_batch().state.leftCols(half).minCoeff() < 30.0);  // the critics' batch: every row (8 draws of 40 rows)
+  CHECK(learner.last_batch().state.leftCols(half).minCoeff() < 30.0);  // the critics' batch: every row (4 online draws of 40 rows)
   for (int i = 0; i < 5; ++i) {
     learner.step(online, demo, 30);
     CHECK(learner.last_batch().state.leftCols(half).minCoeff() >= 30.0);

@@ -208,6 +208,46 @@ TEST_CASE("malformed, mismatched and unannounced messages are rejected, counted 
   CHECK(fleet.online().size() == steps);
 }
 
+TEST_CASE("an actor acting with another learner session's parameters is sent ours at every hello until it has them") {
+  Setup s;
+  FleetLearner<float> fleet(s.learner_config(), s.learner);
+  zmq::context_t ctx(1);
+  zmq::socket_t raw(ctx, zmq::socket_type::dealer);
+  raw.set(zmq::sockopt::linger, 0);
+  raw.connect(fleet.endpoint());
+  // The kinds of the learner's answers to one hello (an ack, then parameters if it sends them).
+  const auto answers_to = [&](const Hello& h) {
+    std::vector<std::uint8_t> bytes;
+    encode(h, bytes);
+    raw.send(zmq::buffer(bytes), zmq::send_flags::none);
+    std::vector<Kind> kinds;
+    zmq::pollitem_t item{raw.handle(), 0, ZMQ_POLLIN, 0};
+    for (const auto until = Clock::now() + std::chrono::milliseconds(300); Clock::now() < until;) {
+      fleet.poll(1);
+      zmq::message_t m;
+      if (zmq::poll(&item, 1, std::chrono::milliseconds(1)) > 0 && raw.recv(m)) kinds.push_back(peek_kind(m.data(), m.size()));
+    }
+    return kinds;
+  };
+  const ActorCritic<float> model(s.env.observation_spec(), s.env.action_dim(), s.rlpd.model, 7);
+  Hello h;
+  h.actor_id = 5;
+  h.actor_session = 42;
+  h.state_dim = std::uint32_t(s.env.observation_spec().state_dim);
+  h.action_dim = std::uint32_t(s.env.action_dim());
+  h.layout_hash = parameter_layout_hash(policy_layout(model.store, default_policy_groups()), Dtype::f32);
+  h.have_version = 7;          // a higher number than this learner's version 0 ...
+  h.param_session = 0xabcdef;  // ... from another learner session
+  REQUIRE(fleet.stats().version == 0);
+  const std::vector<Kind> ack_and_params{Kind::ack, Kind::parameters};
+  CHECK(answers_to(h) == ack_and_params);  // a new actor
+  CHECK(answers_to(h) == ack_and_params);  // the same connection: still another session's parameters
+  h.have_version = 0;
+  h.param_session = fleet.session();
+  CHECK(answers_to(h) == std::vector<Kind>{Kind::ack});  // ours and the newest: nothing to send
+  CHECK(fleet.stats().rejected == 0);
+}
+
 TEST_CASE("an actor killed mid-episode: the learner goes on, the partial episode is dropped, a restarted actor rejoins") {
   Setup s;
   LearnerConfig lc = s.learner_config();

@@ -99,6 +99,7 @@ TEST_CASE("every message kind survives a round trip") {
     h.actor_id = 4;
     h.actor_session = 0x1122334455667788ULL;
     h.have_version = 17;
+    h.param_session = 0x0102030405060708ULL;
     h.state_dim = 48;
     h.action_dim = 6;
     h.cameras = {CameraSpec{"a", 1, 64, 64}, CameraSpec{"b", 3, 8, 9}};
@@ -111,6 +112,7 @@ TEST_CASE("every message kind survives a round trip") {
     CHECK(d.actor_id == 4);
     CHECK(d.actor_session == h.actor_session);
     CHECK(d.have_version == 17);
+    CHECK(d.param_session == h.param_session);
     CHECK(d.state_dim == 48);
     CHECK(d.action_dim == 6);
     REQUIRE(d.cameras.size() == 2);
@@ -182,8 +184,8 @@ TEST_CASE("the decoder rejects bad headers with an error naming the field") {
   poke(m, 0, std::uint32_t(0x12345678));
   CHECK(has(decode_error(m, Kind::transitions), "header.magic"));
   m = good;
-  poke(m, 4, std::uint16_t(2));
-  CHECK(has(decode_error(m, Kind::transitions), "schema 2"));
+  poke(m, 4, std::uint16_t(kSchemaVersion + 1));
+  CHECK(has(decode_error(m, Kind::transitions), "schema " + std::to_string(kSchemaVersion + 1)));
   m = good;
   poke(m, 6, std::uint16_t(Kind::hello));
   CHECK(has(decode_error(m, Kind::transitions), "expected transitions, found hello"));

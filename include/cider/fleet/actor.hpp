@@ -280,6 +280,7 @@ class FleetActor {
     h.actor_id = config_.actor_id;
     h.actor_session = session_;
     h.have_version = version_;
+    h.param_session = param_session_;
     h.state_dim = std::uint32_t(spec_.state_dim);
     h.action_dim = std::uint32_t(action_dim_);
     h.cameras = spec_.cameras;

@@ -9,7 +9,8 @@
 //
 // Nothing here blocks on an actor: receiving is non-blocking, and a parameter update is dropped
 // for an actor whose send queue is full (a slow actor gets the next one; its hello heartbeat
-// says which version it has, and it is sent the newest again if it is behind). Every rejected
+// says which version of which learner session it has, and it is sent the newest again if it is
+// behind or acts with another session's parameters). Every rejected
 // message is counted with its reason in stats().last_error and answered, where it has a sender,
 // with a `rejected` ack naming the reason. An actor silent for actor_timeout_ms is forgotten and
 // its partial episode dropped.
@@ -391,7 +392,9 @@ class FleetLearner {
     rec.last_seen = std::chrono::steady_clock::now();
     rec.reported_version = h.have_version;
     send_ack(routing, h.actor_id, AckStatus::ok, "", acknowledged(rec));
-    if (fresh || h.have_version < stats_.version) {
+    // A version number means something only within the session that published it: an actor
+    // acting with another learner's parameters (this one restarted) is sent ours whatever its number.
+    if (fresh || h.param_session != session_ || h.have_version < stats_.version) {
       if (bytes_version_ != stats_.version || params_bytes_.empty()) encode_current();
       send_params(rec);
     }

@@ -1,5 +1,5 @@
 #pragma once
-// The fleet's four message kinds (schema 1), with an encoder and a checking decoder for each:
+// The fleet's four message kinds (schema 2), with an encoder and a checking decoder for each:
 //   hello        actor -> learner  who I am, what I observe and act, which parameters I expect
 //   ack          learner -> actor  accepted / rejected (with the reason) / hello required / stop,
 //                                  the last episode committed, the newest parameter version
@@ -32,6 +32,7 @@ struct Hello {
   std::uint32_t actor_id = 0;
   std::uint64_t actor_session = 0;   // random per actor process: a new value means a restart
   std::uint64_t have_version = 0;    // parameter version the actor acts with (0: its initial ones)
+  std::uint64_t param_session = 0;   // learner session that published them (0: the actor's initial ones)
   std::uint32_t state_dim = 0;
   std::uint32_t action_dim = 0;
   std::vector<CameraSpec> cameras;   // names are not sent; shapes are
@@ -45,6 +46,7 @@ inline void encode(const Hello& m, std::vector<std::uint8_t>& out) {
   w.put(std::uint32_t(0));
   w.put(m.actor_session);
   w.put(m.have_version);
+  w.put(m.param_session);
   w.put(m.layout_hash);
   w.put(m.state_dim);
   w.put(m.action_dim);
@@ -83,6 +85,7 @@ inline Hello decode_hello(const void* data, std::size_t size) {
   r.zero(r.get<std::uint32_t>("reserved"), "reserved");
   m.actor_session = r.get<std::uint64_t>("actor_session");
   m.have_version = r.get<std::uint64_t>("have_version");
+  m.param_session = r.get<std::uint64_t>("param_session");
   m.layout_hash = r.get<std::uint64_t>("layout_hash");
   m.state_dim = r.ranged<std::uint32_t>("state_dim", 0, kMaxStateDim);
   m.action_dim = r.ranged<std::uint32_t>("action_dim", 1, kMaxActionDim);

@@ -23,7 +23,7 @@
 namespace cider::fleet {
 
 inline constexpr std::uint32_t kMagic = 0x544C4643;  // the bytes "CFLT"
-inline constexpr std::uint16_t kSchemaVersion = 1;
+inline constexpr std::uint16_t kSchemaVersion = 2;
 inline constexpr std::size_t kHeaderBytes = 16;
 
 enum class Kind : std::uint16_t { hello = 1, ack = 2, transitions = 3, parameters = 4 };

@@ -77,6 +77,26 @@ bool pump(FleetLearner<float>* learner, const std::vector<FleetActor<float>*>& a
   return true;
 }
 
+// A bare DEALER socket on a learner's endpoint: hand-made messages out, the learner's answers in.
+struct RawPeer {
+  zmq::context_t ctx{1};
+  zmq::socket_t socket{ctx, zmq::socket_type::dealer};
+  explicit RawPeer(const std::string& endpoint) {
+    socket.set(zmq::sockopt::linger, 0);
+    socket.connect(endpoint);
+  }
+  void send(const std::vector<std::uint8_t>& bytes) { socket.send(zmq::buffer(bytes), zmq::send_flags::none); }
+  // Polls the learner until a message arrives (true) or `ms` milliseconds pass (false).
+  bool receive(FleetLearner<float>& learner, zmq::message_t& m, int ms) {
+    zmq::pollitem_t item{socket.handle(), 0, ZMQ_POLLIN, 0};
+    for (const auto until = Clock::now() + std::chrono::milliseconds(ms); Clock::now() < until;) {
+      learner.poll(1);
+      if (zmq::poll(&item, 1, std::chrono::milliseconds(1)) > 0 && socket.recv(m)) return true;
+    }
+    return false;
+  }
+};
+
 // Runs the policy with the env's operator for at most max_steps steps (the whole episode if
 // negative), recording every transition; returns the steps taken.
 int run_episode(FleetActor<float>& a, Env& env, std::uint64_t seed, int max_steps = -1, int* interventions = nullptr) {
@@ -135,24 +155,14 @@ TEST_CASE("an actor streams episodes to the learner and acts with the versions i
 TEST_CASE("malformed, mismatched and unannounced messages are rejected, counted and answered") {
   Setup s;
   FleetLearner<float> fleet(s.learner_config(), s.learner);
-  zmq::context_t ctx(1);
-  zmq::socket_t raw(ctx, zmq::socket_type::dealer);
-  raw.set(zmq::sockopt::linger, 0);
-  raw.connect(fleet.endpoint());
-  const auto send = [&](const std::vector<std::uint8_t>& bytes) { raw.send(zmq::buffer(bytes), zmq::send_flags::none); };
+  RawPeer raw(fleet.endpoint());
   const auto answer = [&]() -> Ack {
     zmq::message_t m;
-    zmq::pollitem_t item{raw.handle(), 0, ZMQ_POLLIN, 0};
-    const auto until = Clock::now() + std::chrono::seconds(3);
-    while (Clock::now() < until) {
-      fleet.poll(1);
-      if (zmq::poll(&item, 1, std::chrono::milliseconds(1)) > 0 && raw.recv(m)) return decode_ack(m.data(), m.size());
-    }
-    FAIL("no answer from the learner");
-    return {};
+    if (!raw.receive(fleet, m, 3000)) FAIL("no answer from the learner");
+    return decode_ack(m.data(), m.size());
   };
 
-  send({1, 2, 3});
+  raw.send({1, 2, 3});
   Ack a = answer();
   CHECK(a.status == AckStatus::rejected);
   CHECK(test::contains(a.text, "truncated"));
@@ -166,14 +176,14 @@ TEST_CASE("malformed, mismatched and unannounced messages are rejected, counted 
   std::vector<std::uint8_t> bytes;
   encode(h, bytes);
   bytes[4] = 9;  // schema 9
-  send(bytes);
+  raw.send(bytes);
   a = answer();
   CHECK(test::contains(a.text, "schema 9"));
   CHECK(fleet.stats().decode_errors == 2);
 
   h.state_dim = 7;
   encode(h, bytes);
-  send(bytes);
+  raw.send(bytes);
   a = answer();
   CHECK(a.status == AckStatus::rejected);
   CHECK(test::contains(a.text, "spec mismatch: actor has state_dim 7"));
@@ -182,7 +192,7 @@ TEST_CASE("malformed, mismatched and unannounced messages are rejected, counted 
   h.state_dim = 6;
   h.layout_hash = 1;
   encode(h, bytes);
-  send(bytes);
+  raw.send(bytes);
   a = answer();
   CHECK(test::contains(a.text, "parameter layout mismatch"));
   CHECK(fleet.stats().spec_mismatches == 2);
@@ -194,7 +204,7 @@ TEST_CASE("malformed, mismatched and unannounced messages are rejected, counted 
   b.count = 1;
   b.flag[0] = flags::truncated | flags::episode_end;
   encode(b, bytes);
-  send(bytes);
+  raw.send(bytes);
   a = answer();
   CHECK(a.status == AckStatus::hello_required);
   CHECK(fleet.stats().unregistered == 1);
@@ -211,22 +221,14 @@ TEST_CASE("malformed, mismatched and unannounced messages are rejected, counted 
 TEST_CASE("an actor acting with another learner session's parameters is sent ours at every hello until it has them") {
   Setup s;
   FleetLearner<float> fleet(s.learner_config(), s.learner);
-  zmq::context_t ctx(1);
-  zmq::socket_t raw(ctx, zmq::socket_type::dealer);
-  raw.set(zmq::sockopt::linger, 0);
-  raw.connect(fleet.endpoint());
+  RawPeer raw(fleet.endpoint());
   // The kinds of the learner's answers to one hello (an ack, then parameters if it sends them).
   const auto answers_to = [&](const Hello& h) {
     std::vector<std::uint8_t> bytes;
     encode(h, bytes);
-    raw.send(zmq::buffer(bytes), zmq::send_flags::none);
+    raw.send(bytes);
     std::vector<Kind> kinds;
-    zmq::pollitem_t item{raw.handle(), 0, ZMQ_POLLIN, 0};
-    for (const auto until = Clock::now() + std::chrono::milliseconds(300); Clock::now() < until;) {
-      fleet.poll(1);
-      zmq::message_t m;
-      if (zmq::poll(&item, 1, std::chrono::milliseconds(1)) > 0 && raw.recv(m)) kinds.push_back(peek_kind(m.data(), m.size()));
-    }
+    for (zmq::message_t m; raw.receive(fleet, m, 300);) kinds.push_back(peek_kind(m.data(), m.size()));
     return kinds;
   };
   const ActorCritic<float> model(s.env.observation_spec(), s.env.action_dim(), s.rlpd.model, 7);

@@ -1,0 +1,74 @@
+#!/usr/bin/env python3
+"""The paper-preset ablations of docs/results.md ("The ablations with the paper preset"), from the kept reports.
+
+Usage: paper_ablation_table.py [docs/data]
+Each ablation runs on a prefix of the paper's order (or on another order) from
+docs/data/bullet-paper/abl-*-sS; its baseline is the preset's whole runs (paper-noent-r1-sS) read
+after the same number of stages. Per row: S per task after the last stage (%, mean over the
+seeds), the final average per seed and its mean ± std. Then, for every ablation run, whether the
+stages it shares with the baseline (the same settings, before the ablated one) repeat the
+baseline's evaluations exactly (the others start from a copy of a forward-KL run's state after stage 1).
+"""
+import json, os, statistics as st, sys
+B = os.path.join(sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.path.dirname(__file__), '..', 'docs', 'data'), 'bullet-paper')
+short = {'socket_insertion': 'socket', 'toothbrush_hanging': 'toothbrush', 'phone_box_closing': 'phone box',
+         'connector_plugging': 'connector', 'safety_hook_coupling': 'safety hook', 'chip_tray_placement': 'chip tray'}
+SEEDS = range(1, 6)
+
+
+def report(name):
+    f = os.path.join(B, name, 'report.json')
+    return json.load(open(f)) if os.path.isfile(f) else None
+
+
+def after(r, k):
+    """{task: S after stage k (1-based), %} for the first k tasks of report r."""
+    m = r['success_matrix']['mean']
+    return {r['tasks'][i]: 100 * m[i][k - 1] for i in range(k)}
+
+
+def evaluations(r, first, last):
+    """Stages first..last (1-based) of report r: their learning curves and success-matrix columns."""
+    m = r['success_matrix']['mean']
+    return [(r['stages'][j]['learning_curve'], [m[i][j] for i in range(j + 1)]) for j in range(first - 1, last)]
+
+
+def row(label, cmd, runs, k):
+    """runs: [(seed, report)]; prints one table row over the first k stages."""
+    runs = [(s, r) for s, r in runs if r and r.get('completed_stages', 0) >= k]
+    if not runs: return
+    s_after = [after(r, k) for _, r in runs]
+    tasks = list(s_after[0])
+    finals = [st.mean(a.values()) for a in s_after]
+    sd = ' ± %.1f' % st.stdev(finals) if len(finals) > 1 else ''
+    per_task = ', '.join('%s %.0f' % (short[t], st.mean(a[t] for a in s_after)) for t in tasks)
+    print('| %s (`%s`) | %s | %.1f%s | %s | %s |' % (label, cmd, ','.join(str(s) for s, _ in runs), st.mean(finals), sd,
+                                                 ' / '.join('%.1f' % f for f in finals), per_task))
+
+
+base = {s: report('paper-noent-r1-s%d' % s) for s in SEEDS}
+P = 'run --suite bullet --preset paper --method cider --seed S'
+print('| ablation, setting | seeds | final average over the tasks run (%) | per seed | S per task after the last stage (%) |')
+print('|---|---|---|---|---|')
+print('| **distillation loss (MSE worst), first two tasks** | | | | |')
+row('reverse KL (the default): the preset\'s runs after stage 2', P, base.items(), 2)
+for loss in ['forward_kl', 'nll', 'mse']:
+    row(loss, P + ' --order 0,1 --loss ' + loss, [(s, report('abl-loss-%s-s%d' % (loss, s))) for s in SEEDS], 2)
+print('| **initialisation at task 4 (continue better), first four tasks** | | | | |')
+row('continue (the default): the preset\'s runs after stage 4', P, base.items(), 4)
+row('scratch', P + ' --order 0,1,2,3 --scratch-stage 4', [(s, report('abl-init-scratch-s%d' % s)) for s in SEEDS], 4)
+print('| **task order (insensitive), all six** | | | | |')
+row('M1, ..., M6 (the paper\'s): the preset\'s runs', P, base.items(), 6)
+row('M3, M4, M5, M6, M1, M2', P + ' --order 2,3,4,5,0,1', [(s, report('abl-order-345612-s%d' % s)) for s in SEEDS], 6)
+row('M1, M4, M2, M5, M3, M6', P + ' --order 0,3,1,4,2,5', [(s, report('abl-order-142536-s%d' % s)) for s in SEEDS], 6)
+
+# The stages an ablation run trained itself and shares with the preset's run of its seed (the same
+# settings before the ablated one): identical evaluations? (The other runs start from a copy of
+# the forward-KL run's state after stage 1.)
+print()
+for pattern, first, last in [('abl-loss-forward_kl-s%d', 1, 1), ('abl-init-scratch-s%d', 2, 3)]:
+    for s in SEEDS:
+        r, b = report(pattern % s), base[s]
+        if not r or not b: continue
+        same = evaluations(r, first, last) == evaluations(b, first, last)
+        print('%s: stages %d-%d %s the preset\'s run' % (pattern % s, first, last, 'repeat exactly' if same else 'DIFFER from'))

@@ -13,7 +13,7 @@ import json, os, statistics as st, sys
 B = os.path.join(sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.path.dirname(__file__), '..', 'docs', 'data'), 'bullet-paper')
 short = {'socket_insertion': 'socket', 'toothbrush_hanging': 'toothbrush', 'phone_box_closing': 'phone box',
          'connector_plugging': 'connector', 'safety_hook_coupling': 'safety hook', 'chip_tray_placement': 'chip tray'}
-SEEDS = range(1, 6)
+SEEDS = range(1, 4)  # the ablations' seeds; the baselines are read on the same seeds
 
 
 def report(name):
@@ -42,22 +42,23 @@ def row(label, cmd, runs, k):
     finals = [st.mean(a.values()) for a in s_after]
     sd = ' ± %.1f' % st.stdev(finals) if len(finals) > 1 else ''
     per_task = ', '.join('%s %.0f' % (short[t], st.mean(a[t] for a in s_after)) for t in tasks)
-    print('| %s (`%s`) | %s | %.1f%s | %s | %s |' % (label, cmd, ','.join(str(s) for s, _ in runs), st.mean(finals), sd,
-                                                 ' / '.join('%.1f' % f for f in finals), per_task))
+    drift = st.mean(max(r['stages'][k - 1]['teacher_kl']) for _, r in runs)
+    print('| %s (`%s`) | %s | %.1f%s | %s | %s | %.2f |' % (label, cmd, ','.join(str(s) for s, _ in runs), st.mean(finals), sd,
+                                                        ' / '.join('%.1f' % f for f in finals), per_task, drift))
 
 
 base = {s: report('paper-noent-r1-s%d' % s) for s in SEEDS}
 P = 'run --suite bullet --preset paper --method cider --seed S'
-print('| ablation, setting | seeds | final average over the tasks run (%) | per seed | S per task after the last stage (%) |')
-print('|---|---|---|---|---|')
-print('| **distillation loss (MSE worst), first two tasks** | | | | |')
+print('| ablation, setting | seeds | final average over the tasks run (%) | per seed | S per task after the last stage (%) | drift from the teacher in the last stage, at most (nats) |')
+print('|---|---|---|---|---|---|')
+print('| **distillation loss (MSE worst), first two tasks** | | | | | |')
 row('reverse KL (the default): the preset\'s runs after stage 2', P, base.items(), 2)
 for loss in ['forward_kl', 'nll', 'mse']:
     row(loss, P + ' --order 0,1 --loss ' + loss, [(s, report('abl-loss-%s-s%d' % (loss, s))) for s in SEEDS], 2)
-print('| **initialisation at task 4 (continue better), first four tasks** | | | | |')
+print('| **initialisation at task 4 (continue better), first four tasks** | | | | | |')
 row('continue (the default): the preset\'s runs after stage 4', P, base.items(), 4)
 row('scratch', P + ' --order 0,1,2,3 --scratch-stage 4', [(s, report('abl-init-scratch-s%d' % s)) for s in SEEDS], 4)
-print('| **task order (insensitive), all six** | | | | |')
+print('| **task order (insensitive), all six** | | | | | |')
 row('M1, ..., M6 (the paper\'s): the preset\'s runs', P, base.items(), 6)
 row('M3, M4, M5, M6, M1, M2', P + ' --order 2,3,4,5,0,1', [(s, report('abl-order-345612-s%d' % s)) for s in SEEDS], 6)
 row('M1, M4, M2, M5, M3, M6', P + ' --order 0,3,1,4,2,5', [(s, report('abl-order-142536-s%d' % s)) for s in SEEDS], 6)

@@ -23,7 +23,10 @@ VARIANTS = [('none (the run itself)', 'paper-best', 'best.json'),
             ('no entropy term in any stage, no distillation in stage 6', 'stage6-r0', 'best_noent.json --ratio 0'),
             ('no entropy term in any stage, 1 distillation update per RL update in stage 6', 'stage6-r1', 'best_noent.json --ratio 1'),
             ('no entropy term in any stage, 2 distillation updates per RL update in stage 6', 'stage6-r2', 'best_noent.json --ratio 2'),
-            ('no entropy term in any stage, distillation kept out of the encoder in stage 6', 'stage6-frozen', 'best_noent.json --routing frozen')]
+            ('no entropy term in any stage, distillation kept out of the encoder in stage 6', 'stage6-frozen', 'best_noent.json --routing frozen'),
+            ('no entropy term in any stage, 1 distillation update per RL update, forward KL in stage 6', 'stage6-loss-forward_kl', 'best_noent.json --ratio 1 --loss forward_kl'),
+            ('no entropy term in any stage, 1 distillation update per RL update, NLL in stage 6', 'stage6-loss-nll', 'best_noent.json --ratio 1 --loss nll'),
+            ('no entropy term in any stage, 1 distillation update per RL update, MSE in stage 6', 'stage6-loss-mse', 'best_noent.json --ratio 1 --loss mse')]
 def stats(d):
     r = whole_run(B, d)
     if not r: return None

@@ -5,9 +5,12 @@ Usage: paper_ablation_table.py [docs/data]
 Each ablation runs on a prefix of the paper's order (or on another order) from
 docs/data/bullet-paper/abl-*-sS; its baseline is the preset's whole runs (paper-noent-r1-sS) read
 after the same number of stages. Per row: S per task after the last stage (%, mean over the
-seeds), the final average per seed and its mean ± std. Then, for every ablation run, whether the
-stages it shares with the baseline (the same settings, before the ablated one) repeat the
-baseline's evaluations exactly (the others start from a copy of a forward-KL run's state after stage 1).
+seeds), the final average per seed and its mean ± std, and the drift from the teacher after the
+last stage (the largest over the earlier tasks of the mean KL(policy || teacher) on the task's
+archived states; mean over the seeds). Then, for the ablation runs that trained the stages they
+share with the baseline (the same settings, before the ablated one), whether those repeat the
+baseline's evaluations exactly (the others start from a copy of a forward-KL run's state after
+stage 1).
 """
 import json, os, statistics as st, sys
 B = os.path.join(sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.path.dirname(__file__), '..', 'docs', 'data'), 'bullet-paper')
@@ -49,7 +52,7 @@ def row(label, cmd, runs, k):
 
 base = {s: report('paper-noent-r1-s%d' % s) for s in SEEDS}
 P = 'run --suite bullet --preset paper --method cider --seed S'
-print('| ablation, setting | seeds | final average over the tasks run (%) | per seed | S per task after the last stage (%) | drift from the teacher in the last stage, at most (nats) |')
+print('| ablation, setting | seeds | final average over the tasks run (%) | per seed | S per task after the last stage (%) | drift from the teacher after the last stage (nats) |')
 print('|---|---|---|---|---|---|')
 print('| **distillation loss (MSE worst), first two tasks** | | | | | |')
 row('reverse KL (the default): the preset\'s runs after stage 2', P, base.items(), 2)

@@ -7,12 +7,13 @@ docs/data/bullet-paper/abl-*-sS; its baseline is the preset's whole runs (paper-
 after the same number of stages. Per row: S per task after the last stage (%, mean over the
 seeds), the final average per seed and its mean ± std, and the drift from the teacher after the
 last stage (the largest over the earlier tasks of the mean KL(policy || teacher) on the task's
-archived states; mean over the seeds). Then, for the ablation runs that trained the stages they
+archived states; mean over the seeds) and when the last stage's task first evaluated >= 90%. Then, for the ablation runs that trained the stages they
 share with the baseline (the same settings, before the ablated one), whether those repeat the
 baseline's evaluations exactly (the others start from a copy of a forward-KL run's state after
 stage 1).
 """
 import json, os, statistics as st, sys
+from curve_stats import holds
 B = os.path.join(sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.path.dirname(__file__), '..', 'docs', 'data'), 'bullet-paper')
 short = {'socket_insertion': 'socket', 'toothbrush_hanging': 'toothbrush', 'phone_box_closing': 'phone box',
          'connector_plugging': 'connector', 'safety_hook_coupling': 'safety hook', 'chip_tray_placement': 'chip tray'}
@@ -46,22 +47,24 @@ def row(label, cmd, runs, k):
     sd = ' ± %.1f' % st.stdev(finals) if len(finals) > 1 else ''
     per_task = ', '.join('%s %.0f' % (short[t], st.mean(a[t] for a in s_after)) for t in tasks)
     drift = st.mean(max(r['stages'][k - 1]['teacher_kl']) for _, r in runs)
-    print('| %s (`%s`) | %s | %.1f%s | %s | %s | %.2f |' % (label, cmd, ','.join(str(s) for s, _ in runs), st.mean(finals), sd,
-                                                        ' / '.join('%.1f' % f for f in finals), per_task, drift))
+    firsts = [holds(r['stages'][k - 1])['first'] for _, r in runs]
+    first = ' / '.join('%.1fk' % (f / 1000) if f is not None else 'never' for f in firsts)
+    print('| %s (`%s`) | %s | %.1f%s | %s | %s | %.2f | %s |' % (label, cmd, ','.join(str(s) for s, _ in runs), st.mean(finals), sd,
+                                                             ' / '.join('%.1f' % f for f in finals), per_task, drift, first))
 
 
 base = {s: report('paper-noent-r1-s%d' % s) for s in SEEDS}
 P = 'run --suite bullet --preset paper --method cider --seed S'
-print('| ablation, setting | seeds | final average over the tasks run (%) | per seed | S per task after the last stage (%) | drift from the teacher after the last stage (nats) |')
-print('|---|---|---|---|---|---|')
-print('| **distillation loss (MSE worst), first two tasks** | | | | | |')
+print('| ablation, setting | seeds | final average over the tasks run (%) | per seed | S per task after the last stage (%) | drift from the teacher after the last stage (nats) | last task: first evaluation >= 90% at (env steps, per seed) |')
+print('|---|---|---|---|---|---|---|')
+print('| **distillation loss (MSE worst), first two tasks** | | | | | | |')
 row('reverse KL (the default): the preset\'s runs after stage 2', P, base.items(), 2)
 for loss in ['forward_kl', 'nll', 'mse']:
     row(loss, P + ' --order 0,1 --loss ' + loss, [(s, report('abl-loss-%s-s%d' % (loss, s))) for s in SEEDS], 2)
-print('| **initialisation at task 4 (continue better), first four tasks** | | | | | |')
+print('| **initialisation at task 4 (continue better), first four tasks** | | | | | | |')
 row('continue (the default): the preset\'s runs after stage 4', P, base.items(), 4)
 row('scratch', P + ' --order 0,1,2,3 --scratch-stage 4', [(s, report('abl-init-scratch-s%d' % s)) for s in SEEDS], 4)
-print('| **task order (insensitive), all six** | | | | | |')
+print('| **task order (insensitive), all six** | | | | | | |')
 row('M1, ..., M6 (the paper\'s): the preset\'s runs', P, base.items(), 6)
 row('M3, M4, M5, M6, M1, M2', P + ' --order 2,3,4,5,0,1', [(s, report('abl-order-345612-s%d' % s)) for s in SEEDS], 6)
 row('M1, M4, M2, M5, M3, M6', P + ' --order 0,3,1,4,2,5', [(s, report('abl-order-142536-s%d' % s)) for s in SEEDS], 6)

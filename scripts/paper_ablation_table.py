@@ -54,20 +54,22 @@ def row(label, cmd, runs, k):
 
 
 base = {s: report('paper-noent-r1-s%d' % s) for s in SEEDS}
-P = 'run --suite bullet --preset paper --method cider --seed S'
+P = 'cider_continual run --suite bullet --preset paper --method cider --seed S'
 print('| ablation, setting | seeds | final average over the tasks run (%) | per seed | S per task after the last stage (%) | drift from the teacher after the last stage (nats) | last task: first evaluation >= 90% at (env steps, per seed) |')
 print('|---|---|---|---|---|---|---|')
 print('| **distillation loss (MSE worst), first two tasks** | | | | | | |')
 row('reverse KL (the default): the preset\'s runs after stage 2', P, base.items(), 2)
-for loss in ['forward_kl', 'nll', 'mse']:
-    row(loss, P + ' --order 0,1 --loss ' + loss, [(s, report('abl-loss-%s-s%d' % (loss, s))) for s in SEEDS], 2)
+for loss, label in [('forward_kl', 'forward KL'), ('nll', 'NLL'), ('mse', 'MSE')]:
+    row(label, P + ' --order 0,1 --loss ' + loss, [(s, report('abl-loss-%s-s%d' % (loss, s))) for s in SEEDS], 2)
 print('| **initialisation at task 4 (continue better), first four tasks** | | | | | | |')
 row('continue (the default): the preset\'s runs after stage 4', P, base.items(), 4)
 row('scratch', P + ' --order 0,1,2,3 --scratch-stage 4', [(s, report('abl-init-scratch-s%d' % s)) for s in SEEDS], 4)
-print('| **task order (insensitive), all six** | | | | | | |')
-row('M1, ..., M6 (the paper\'s): the preset\'s runs', P, base.items(), 6)
-row('M3, M4, M5, M6, M1, M2', P + ' --order 2,3,4,5,0,1', [(s, report('abl-order-345612-s%d' % s)) for s in SEEDS], 6)
-row('M1, M4, M2, M5, M3, M6', P + ' --order 0,3,1,4,2,5', [(s, report('abl-order-142536-s%d' % s)) for s in SEEDS], 6)
+orders = [('M3, M4, M5, M6, M1, M2', '2,3,4,5,0,1', 'abl-order-345612-s%d'), ('M1, M4, M2, M5, M3, M6', '0,3,1,4,2,5', 'abl-order-142536-s%d')]
+if any(report(pattern % s) for _, _, pattern in orders for s in SEEDS):  # not run yet
+    print('| **task order (insensitive), all six** | | | | | | |')
+    row('M1, ..., M6 (the paper\'s): the preset\'s runs', P, base.items(), 6)
+    for label, order, pattern in orders:
+        row(label, P + ' --order ' + order, [(s, report(pattern % s)) for s in SEEDS], 6)
 
 # The stages an ablation run trained itself and shares with the preset's run of its seed (the same
 # settings before the ablated one): identical evaluations? (The other runs start from a copy of

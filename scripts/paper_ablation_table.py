@@ -12,17 +12,17 @@ share with the baseline (the same settings, before the ablated one), whether tho
 baseline's evaluations exactly (the others start from a copy of a forward-KL run's state after
 stage 1).
 """
-import json, os, statistics as st, sys
+import os, statistics as st, sys
+import curve_stats
 from curve_stats import holds
-B = os.path.join(sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.path.dirname(__file__), '..', 'docs', 'data'), 'bullet-paper')
+B = sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.path.dirname(__file__), '..', 'docs', 'data')
 short = {'socket_insertion': 'socket', 'toothbrush_hanging': 'toothbrush', 'phone_box_closing': 'phone box',
          'connector_plugging': 'connector', 'safety_hook_coupling': 'safety hook', 'chip_tray_placement': 'chip tray'}
 SEEDS = range(1, 4)  # the ablations' seeds; the baselines are read on the same seeds
 
 
 def report(name):
-    f = os.path.join(B, name, 'report.json')
-    return json.load(open(f)) if os.path.isfile(f) else None
+    return curve_stats.report(B, name)
 
 
 def after(r, k):

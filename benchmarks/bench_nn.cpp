@@ -10,6 +10,9 @@
 
 #include <benchmark/benchmark.h>
 
+#include <cstdint>
+#include <vector>
+
 using namespace cider;
 using Mf = Matrix<float>;
 
@@ -93,38 +96,38 @@ void BM_Act(benchmark::State& state) {
 }
 BENCHMARK(BM_Act)->Arg(1)->Arg(0)->ArgName("deterministic")->Unit(benchmark::kMicrosecond);
 
-// Gemm<float>::run on the network's main shapes: C (m x n) = op(A) op(B) with inner size k.
-// Args: m, n, k, trans_a, trans_b.
+// Gemm<float>::run on the network's main shapes: C (m x n) = op(A) op(B) with inner size k, with
+// the kernel Gemm picks on this CPU (eigen = 0) or with Eigen's (eigen = 1), side by side.
+// Args: m, n, k, trans_a, trans_b, eigen.
 void BM_Gemm(benchmark::State& state) {
   const Eigen::Index m = state.range(0), n = state.range(1), k = state.range(2);
   const bool trans_a = state.range(3) != 0, trans_b = state.range(4) != 0;
+  const GemmKernel kernel = state.range(5) != 0 ? GemmKernel::eigen : Gemm<float>::kernel_for(m, n, k);
   const Mf a = trans_a ? Mf::Random(k, m) : Mf::Random(m, k), b = trans_b ? Mf::Random(n, k) : Mf::Random(k, n);
   Mf c = Mf::Zero(m, n);
   Gemm<float> gemm;
   using ConstMap = Gemm<float>::ConstMap;
   for (auto _ : state) {
-    gemm.run(Gemm<float>::Map(c.data(), m, n), ConstMap(a.data(), a.rows(), a.cols()), trans_a,
+    gemm.run(kernel, Gemm<float>::Map(c.data(), m, n), ConstMap(a.data(), a.rows(), a.cols()), trans_a,
              ConstMap(b.data(), b.rows(), b.cols()), trans_b, false);
     benchmark::DoNotOptimize(c.data());
   }
+  state.SetLabel(kernel == GemmKernel::avx512 ? "avx512" : kernel == GemmKernel::avx2 ? "avx2" : "eigen");
   set_gflops(state, gemm_flops(m, n, k));
 }
-BENCHMARK(BM_Gemm)
-    ->ArgNames({"m", "n", "k", "ta", "tb"})
-    ->Args({256, 256, 256, 0, 0})
-    ->Args({256, 256, 256, 0, 1})
-    ->Args({256, 256, 256, 1, 0})
-    ->Args({256, 256, 64, 0, 0})
-    ->Args({256, 256, 64, 0, 1})
-    ->Args({64, 256, 256, 1, 0})
-    ->Args({12, 256, 256, 0, 0})
-    ->Args({256, 256, 12, 1, 0})
-    ->Args({256, 128, 262, 0, 0})
-    ->Args({256, 64, 256, 0, 1})
-    ->Args({256, 256, 6, 0, 0})
-    ->Args({256, 6, 256, 0, 1})
-    ->Args({6, 256, 256, 1, 0})
-    ->Unit(benchmark::kMicrosecond);
+void gemm_shapes(benchmark::internal::Benchmark* b) {
+  const std::vector<std::vector<std::int64_t>> shapes = {
+      {256, 256, 256, 0, 0}, {256, 256, 256, 0, 1}, {256, 256, 256, 1, 0}, {256, 256, 64, 0, 0}, {256, 256, 64, 0, 1},
+      {64, 256, 256, 1, 0},  {12, 256, 256, 0, 0},  {256, 256, 12, 1, 0},  {256, 128, 262, 0, 0}, {256, 64, 256, 0, 1},
+      {256, 256, 6, 0, 0},   {256, 6, 256, 0, 1},   {6, 256, 256, 1, 0}};
+  for (const auto& shape : shapes)
+    for (const std::int64_t eigen : {0, 1}) {
+      std::vector<std::int64_t> args = shape;
+      args.push_back(eigen);
+      b->Args(args);
+    }
+}
+BENCHMARK(BM_Gemm)->ArgNames({"m", "n", "k", "ta", "tb", "eigen"})->Apply(gemm_shapes)->Unit(benchmark::kMicrosecond);
 }  // namespace
 
 BENCHMARK_MAIN();

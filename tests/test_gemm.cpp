@@ -1,21 +1,25 @@
 // Gemm<float> against a naive double-precision product over many shapes (tile multiples and
-// not), all transpose combinations, overwrite and accumulate. On a CPU with AVX-512 the products
-// must go through cider's own kernel (gemm_avx512.hpp), not fall back to Eigen's.
+// not), all transpose combinations, overwrite and accumulate, with every kernel this CPU runs
+// (Eigen's, and cider's AVX2 and AVX-512 kernels where the CPU has them). Gemm must pick the
+// widest of cider's kernels the CPU has, not fall back to Eigen's.
 #include <doctest/doctest.h>
 
 #include "cider/autodiff/gemm.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <limits>
 #include <optional>
 #include <random>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 #include <tuple>
 #include <vector>
 
 using cider::Gemm;
+using cider::GemmKernel;
 
 namespace {
 
@@ -54,7 +58,8 @@ Stored random_stored(Eigen::Index rows, Eigen::Index cols, std::mt19937& rng) {
 
 // Runs C = op(A) op(B) and C += op(A) op(B) and compares both with the double-precision product,
 // entry by entry within (k + 2) float epsilons of sum_p |op(A)_ip op(B)_pj| + |C0_ij|.
-void check_product(Gemm<float>& gemm, Eigen::Index m, Eigen::Index n, Eigen::Index k, bool ta, bool tb, unsigned seed) {
+void check_product(Gemm<float>& gemm, GemmKernel kernel, Eigen::Index m, Eigen::Index n, Eigen::Index k, bool ta, bool tb,
+                   unsigned seed) {
   std::mt19937 rng(seed);
   const Stored a = ta ? random_stored(k, m, rng) : random_stored(m, k, rng);
   const Stored b = tb ? random_stored(n, k, rng) : random_stored(k, n, rng);
@@ -75,12 +80,12 @@ void check_product(Gemm<float>& gemm, Eigen::Index m, Eigen::Index n, Eigen::Ind
   const double eps = std::numeric_limits<float>::epsilon() * double(k + 2);
   const ConstMap am(a.data(), a.rows, a.cols), bm(b.data(), b.rows, b.cols);
 
-  INFO("m=" << m << " n=" << n << " k=" << k << " trans_a=" << ta << " trans_b=" << tb);
+  INFO("kernel=" << int(kernel) << " m=" << m << " n=" << n << " k=" << k << " trans_a=" << ta << " trans_b=" << tb);
   for (const bool accumulate : {false, true}) {
     INFO("accumulate=" << accumulate);
     Stored c(m, n, kGuard);
     for (Eigen::Index i = 0; i < m * n; ++i) c.data()[i] = accumulate ? c0.data()[i] : kNan;  // overwrite must not read C
-    gemm.run(Map(c.data(), m, n), am, ta, bm, tb, accumulate);
+    gemm.run(kernel, Map(c.data(), m, n), am, ta, bm, tb, accumulate);
     double worst = 0;  // largest error in units of the entry's tolerance
     for (Eigen::Index j = 0; j < n; ++j)
       for (Eigen::Index i = 0; i < m; ++i) {
@@ -94,63 +99,104 @@ void check_product(Gemm<float>& gemm, Eigen::Index m, Eigen::Index n, Eigen::Ind
   }
 }
 
-void check_all_transposes(Gemm<float>& gemm, Eigen::Index m, Eigen::Index n, Eigen::Index k) {
-  for (int ta = 0; ta < 2; ++ta)
-    for (int tb = 0; tb < 2; ++tb) check_product(gemm, m, n, k, ta, tb, unsigned(m * 7919 + n * 104729 + k * 31 + ta * 2 + tb));
+// The kernels this CPU runs, Eigen's first.
+std::vector<GemmKernel> runnable_kernels() {
+  std::vector<GemmKernel> kernels;
+  for (const GemmKernel k : {GemmKernel::eigen, GemmKernel::avx2, GemmKernel::avx512})
+    if (Gemm<float>::cpu_runs(k)) kernels.push_back(k);
+  return kernels;
 }
 
-// Whether /proc/cpuinfo lists the avx512f flag (an x86-64 Linux CPU), read independently of the
-// check in gemm.hpp; nullopt where there is no such file.
-std::optional<bool> cpuinfo_lists_avx512f() {
+// One Gemm object runs every kernel in turn, so the kernels share (and must not corrupt) its buffers.
+void check_all_transposes(Gemm<float>& gemm, Eigen::Index m, Eigen::Index n, Eigen::Index k) {
+  for (const GemmKernel kernel : runnable_kernels())
+    for (int ta = 0; ta < 2; ++ta)
+      for (int tb = 0; tb < 2; ++tb)
+        check_product(gemm, kernel, m, n, k, ta, tb, unsigned(m * 7919 + n * 104729 + k * 31 + ta * 2 + tb));
+}
+
+// The flags of the first "flags" line of /proc/cpuinfo (an x86-64 Linux CPU), read independently
+// of the check in gemm.hpp; nullopt where there is no such file.
+std::optional<std::vector<std::string>> cpuinfo_flags() {
   std::ifstream in("/proc/cpuinfo");
   if (!in) return std::nullopt;
+  std::vector<std::string> flags;
   for (std::string line; std::getline(in, line);) {
     if (line.rfind("flags", 0) != 0) continue;
     std::istringstream words(line);
-    for (std::string w; words >> w;)
-      if (w == "avx512f") return true;
-    return false;
+    for (std::string w; words >> w;) flags.push_back(w);
+    break;
   }
-  return false;
+  return flags;
 }
 
 }  // namespace
 
-TEST_CASE("Gemm<float> uses the AVX-512 kernel exactly when the CPU has AVX-512") {
-  const std::optional<bool> listed = cpuinfo_lists_avx512f();
-  if (!listed) {
+TEST_CASE("Gemm<float> picks the widest of cider's kernels the CPU lists") {
+  const std::optional<std::vector<std::string>> flags = cpuinfo_flags();
+  if (!flags) {
     MESSAGE("no /proc/cpuinfo: the CPU's features are unknown here");
     return;
   }
-  const bool expected = CIDER_GEMM_AVX512 && *listed;
-  CHECK(Gemm<float>::avx512_path(256, 256, 256) == expected);
-  CHECK(Gemm<float>::avx512_path(2, 2, 16) == expected);
-  CHECK(Gemm<float>::avx512_path(12, 256, 64) == expected);
-  CHECK_FALSE(Gemm<double>::avx512_path(256, 256, 256));
+  auto listed = [&](const char* f) { return std::find(flags->begin(), flags->end(), f) != flags->end(); };
+  const bool avx512 = CIDER_GEMM_AVX512 && listed("avx512f"), avx2 = CIDER_GEMM_AVX2 && listed("avx2") && listed("fma");
+  CHECK(Gemm<float>::cpu_runs(GemmKernel::avx512) == avx512);
+  CHECK(Gemm<float>::cpu_runs(GemmKernel::avx2) == avx2);
+  CHECK(Gemm<float>::cpu_runs(GemmKernel::eigen));
+  const GemmKernel widest = avx512 ? GemmKernel::avx512 : avx2 ? GemmKernel::avx2 : GemmKernel::eigen;
+  MESSAGE("this CPU's kernel: " << std::string(avx512 ? "AVX-512" : avx2 ? "AVX2" : "Eigen's"));
+  CHECK(Gemm<float>::kernel_for(256, 256, 256) == widest);
+  CHECK(Gemm<float>::kernel_for(2, 2, 16) == widest);
+  CHECK(Gemm<float>::kernel_for(12, 256, 64) == widest);
+  CHECK(Gemm<double>::kernel_for(256, 256, 256) == GemmKernel::eigen);
   // Matrix-vector and outer products stay on Eigen's expression path.
-  CHECK_FALSE(Gemm<float>::avx512_path(1, 256, 256));
-  CHECK_FALSE(Gemm<float>::avx512_path(256, 1, 256));
-  CHECK_FALSE(Gemm<float>::avx512_path(256, 256, 1));
-  CHECK_FALSE(Gemm<float>::avx512_path(256, 256, 0));
+  CHECK(Gemm<float>::kernel_for(1, 256, 256) == GemmKernel::eigen);
+  CHECK(Gemm<float>::kernel_for(256, 1, 256) == GemmKernel::eigen);
+  CHECK(Gemm<float>::kernel_for(256, 256, 1) == GemmKernel::eigen);
+  CHECK(Gemm<float>::kernel_for(256, 256, 0) == GemmKernel::eigen);
 }
 
-#if CIDER_GEMM_AVX512
-TEST_CASE("Gemm<float>::run takes the AVX-512 kernel when avx512_path() says so") {
-  // The kernel and Eigen sum in different orders (k = 1000 in blocks of 250 against Eigen's),
-  // so the bits show which one ran.
+TEST_CASE("Gemm<float>::run takes the kernel kernel_for() names, and each kernel is its own") {
+  // The kernels sum in different orders (k = 1000 in blocks of 250 against Eigen's blocks), so the
+  // bits show which one ran.
   const Eigen::Index m = 40, n = 30, k = 1000;
-  if (!Gemm<float>::avx512_path(m, n, k)) return;
   const Mf a = Mf::Random(m, k), b = Mf::Random(k, n);
-  Mf via_run(m, n), via_kernel(m, n);
   Gemm<float> gemm;
-  gemm.run(Map(via_run.data(), m, n), ConstMap(a.data(), m, k), false, ConstMap(b.data(), k, n), false, false);
-  cider::gemm_avx512::Workspace ws;
-  cider::gemm_avx512::gemm(m, n, k, a.data(), m, false, b.data(), k, false, via_kernel.data(), m, false, ws);
-  const Mf via_eigen = a * b;
-  CHECK(via_run == via_kernel);
-  CHECK(via_run != via_eigen);
+  auto product = [&](std::optional<GemmKernel> kernel) {
+    Mf c(m, n);
+    const Map cm(c.data(), m, n);
+    const ConstMap am(a.data(), m, k), bm(b.data(), k, n);
+    if (kernel) gemm.run(*kernel, cm, am, false, bm, false, false);
+    else gemm.run(cm, am, false, bm, false, false);
+    return c;
+  };
+  const Mf via_run = product(std::nullopt);
+  CHECK(via_run == product(Gemm<float>::kernel_for(m, n, k)));
+  const std::vector<GemmKernel> kernels = runnable_kernels();
+  for (std::size_t i = 0; i < kernels.size(); ++i)
+    for (std::size_t j = i + 1; j < kernels.size(); ++j) {
+      INFO("kernels " << int(kernels[i]) << " and " << int(kernels[j]));
+      CHECK(product(kernels[i]) != product(kernels[j]));
+    }
 }
-#endif
+
+TEST_CASE("Gemm::run refuses a kernel the CPU or the scalar type does not have") {
+  const Mf a = Mf::Random(40, 40);
+  Mf c(40, 40);
+  Gemm<float> gemm;
+  for (const GemmKernel kernel : {GemmKernel::avx2, GemmKernel::avx512})
+    if (!Gemm<float>::cpu_runs(kernel))
+      CHECK_THROWS_AS(gemm.run(kernel, Map(c.data(), 40, 40), ConstMap(a.data(), 40, 40), false, ConstMap(a.data(), 40, 40), false, false),
+                      std::invalid_argument);
+  using GemmD = Gemm<double>;
+  const Md ad = Md::Random(40, 40);
+  Md cd(40, 40);
+  GemmD gemm_d;
+  const GemmD::ConstMap adm(ad.data(), 40, 40);
+  CHECK_THROWS_AS(gemm_d.run(GemmKernel::avx2, GemmD::Map(cd.data(), 40, 40), adm, false, adm, false, false), std::invalid_argument);
+  gemm_d.run(GemmKernel::eigen, GemmD::Map(cd.data(), 40, 40), adm, false, adm, false, false);
+  CHECK((cd - ad * ad).cwiseAbs().maxCoeff() < 1e-12);
+}
 
 TEST_CASE("Gemm<float> with an empty inner dimension writes zeros or leaves C alone") {
   Gemm<float> gemm;
@@ -196,22 +242,27 @@ TEST_CASE("Gemm<float> matches a double product on large and blocked shapes") {
 TEST_CASE("Gemm<float> on column blocks of a larger matrix, as linear_concat uses it") {
   // W = [W1 W2] (out x (in1 + in2)); dW2 += dY X2^T is written into the second column block and
   // must leave the first one alone; y += W2 X2 reads W2 from inside W.
-  Gemm<float> gemm;
-  std::mt19937 rng(7);
-  std::uniform_real_distribution<float> u(-1.f, 1.f);
-  const Eigen::Index out = 70, in1 = 64, in2 = 6, batch = 129;
-  Mf w = Mf::NullaryExpr(out, in1 + in2, [&] { return u(rng); });
-  const Mf dy = Mf::NullaryExpr(out, batch, [&] { return u(rng); });
-  const Mf x2 = Mf::NullaryExpr(in2, batch, [&] { return u(rng); });
-  const Mf w1 = w.leftCols(in1);
-  Mf dw = w;
-  gemm.run(Map(dw.data() + out * in1, out, in2), ConstMap(dy.data(), out, batch), false, ConstMap(x2.data(), in2, batch), true, false);
-  CHECK(dw.leftCols(in1) == w1);
-  const Md expected_dw2 = dy.cast<double>() * x2.cast<double>().transpose();
-  CHECK((dw.rightCols(in2).cast<double>() - expected_dw2).cwiseAbs().maxCoeff() < 1e-5 * batch);
+  for (const GemmKernel kernel : runnable_kernels()) {
+    INFO("kernel=" << int(kernel));
+    Gemm<float> gemm;
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<float> u(-1.f, 1.f);
+    const Eigen::Index out = 70, in1 = 64, in2 = 6, batch = 129;
+    Mf w = Mf::NullaryExpr(out, in1 + in2, [&] { return u(rng); });
+    const Mf dy = Mf::NullaryExpr(out, batch, [&] { return u(rng); });
+    const Mf x2 = Mf::NullaryExpr(in2, batch, [&] { return u(rng); });
+    const Mf w1 = w.leftCols(in1);
+    Mf dw = w;
+    gemm.run(kernel, Map(dw.data() + out * in1, out, in2), ConstMap(dy.data(), out, batch), false, ConstMap(x2.data(), in2, batch),
+             true, false);
+    CHECK(dw.leftCols(in1) == w1);
+    const Md expected_dw2 = dy.cast<double>() * x2.cast<double>().transpose();
+    CHECK((dw.rightCols(in2).cast<double>() - expected_dw2).cwiseAbs().maxCoeff() < 1e-5 * batch);
 
-  Mf y = Mf::Zero(out, batch);
-  gemm.run(Map(y.data(), out, batch), ConstMap(w.data() + out * in1, out, in2), false, ConstMap(x2.data(), in2, batch), false, true);
-  const Md expected_y = w.rightCols(in2).cast<double>() * x2.cast<double>();
-  CHECK((y.cast<double>() - expected_y).cwiseAbs().maxCoeff() < 1e-5 * in2);
+    Mf y = Mf::Zero(out, batch);
+    gemm.run(kernel, Map(y.data(), out, batch), ConstMap(w.data() + out * in1, out, in2), false, ConstMap(x2.data(), in2, batch),
+             false, true);
+    const Md expected_y = w.rightCols(in2).cast<double>() * x2.cast<double>();
+    CHECK((y.cast<double>() - expected_y).cwiseAbs().maxCoeff() < 1e-5 * in2);
+  }
 }

@@ -68,7 +68,7 @@ std::vector<double> learner_trace() {
 
 struct Computed {
   bool compiled_with_avx512;                 // __AVX512F__ in the unit
-  bool avx512_path;                          // Gemm<float>::avx512_path(64, 64, 64) at run time
+  cider::GemmKernel kernel;                  // Gemm<float>::kernel_for(64, 64, 64) at run time
   std::vector<std::vector<float>> products;  // C of each product_cases() entry
   std::vector<double> learner;               // learner_trace<float>()
 };

@@ -12,7 +12,7 @@ Computed compute() {
 #else
   out.compiled_with_avx512 = false;
 #endif
-  out.avx512_path = cider::Gemm<float>::avx512_path(64, 64, 64);
+  out.kernel = cider::Gemm<float>::kernel_for(64, 64, 64);
   using Gemm = cider::Gemm<float>;
   Gemm gemm;
   const std::vector<ProductCase> cases = product_cases();

@@ -73,7 +73,8 @@ TEST_CASE("units built with and without AVX-512 agree on the size of Gemm, Tape 
 TEST_CASE("the unit built without AVX-512 computes products and learner steps correctly") {
   const probe::Computed baseline = probe::baseline_tu::compute();
   CHECK_FALSE(baseline.compiled_with_avx512);
-  CHECK(baseline.avx512_path == cpu_runs_avx512());  // the kernel is chosen at run time, not by the unit's flags
+  // The kernel is chosen at run time, not by the unit's flags.
+  CHECK((baseline.kernel == cider::GemmKernel::avx512) == cpu_runs_avx512());
   check_products(baseline);
   check_learner(baseline.learner, probe::learner_trace<double>(), 1e-5);
 }
@@ -85,7 +86,7 @@ TEST_CASE("the unit built with AVX-512 computes the same as the one without") {
   }
   const probe::Computed avx512 = probe::avx512_tu::compute(), baseline = probe::baseline_tu::compute();
   CHECK(avx512.compiled_with_avx512);
-  CHECK(avx512.avx512_path);
+  CHECK(avx512.kernel == cider::GemmKernel::avx512);
   check_products(avx512);
   // Both units' products ran the one AVX-512 kernel, chosen by the CPU and not by their flags.
   CHECK(avx512.products == baseline.products);

@@ -21,8 +21,8 @@
 //                                      np floats at src + i ld; entry p of each at dst + p stride
 //   micro_kernel<MV, NR>(kc, a_panel, b_panel, c, ldc, rows, cols, add)
 //                                      a tile of at most MV kMr / 2 rows and NR columns
-// run() and its helpers are always inlined into the kernel's entry point, so they are compiled
-// for the kernel's instruction set (and never for a wider one than the caller's).
+// run() and its helpers are always inlined into the kernel's entry point (which carries the
+// kernel's target attribute), so they are compiled for the kernel's instruction set.
 
 #include <Eigen/Core>
 

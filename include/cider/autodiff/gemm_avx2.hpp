@@ -40,7 +40,8 @@ CIDER_AVX2_TARGET inline __m256i lanes(Index count) {
 }
 
 // The first count lanes of v (all of them if count >= 8) stored at dst. Plain stores of 4, 2 and
-// 1 lanes: a masked store (vmaskmovps) takes about ten times as long on AMD's cores.
+// 1 lanes: with masked stores (vmaskmovps) the packing of thin shapes made them 0.43-0.79x
+// Eigen's speed on a Zen 3 core (docs/performance.md).
 CIDER_AVX2_TARGET inline void store_first(float* dst, Index count, __m256 v) {
   if (count >= 8) {
     _mm256_storeu_ps(dst, v);

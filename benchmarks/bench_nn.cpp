@@ -49,6 +49,7 @@ BENCHMARK(BM_MlpForwardBackward)->Unit(benchmark::kMicrosecond);
 // outputs, backward, Adam. GEMM FLOPs: forward 2*B*(in*256 [+ 256*256 with the trunk] + 256*256 +
 // 256*12); backward dW the same, dX for all but the first layer.
 void distill_update(benchmark::State& state, int trunk) {
+  ThreadPool pool(int(state.range(0)));
   ParamStore<float> store;
   std::mt19937_64 rng(2);
   EncoderConfig ec;
@@ -61,6 +62,7 @@ void distill_update(benchmark::State& state, int trunk) {
   const Mf states = Mf::Random(kObs, kBatch), teacher_mu = Mf::Random(kAct, kBatch),
            teacher_ls = Mf::Constant(kAct, kBatch, -1.f);
   Tape<float> tape;
+  tape.set_pool(&pool);
   for (auto _ : state) {
     tape.reset(mask);
     const Var<float> z = encoder.forward(tape, store, tape.view(states));
@@ -77,8 +79,8 @@ void distill_update(benchmark::State& state, int trunk) {
 }
 void BM_DistillUpdate(benchmark::State& state) { distill_update(state, 0); }
 void BM_DistillUpdateWithEncoder(benchmark::State& state) { distill_update(state, kHidden); }
-BENCHMARK(BM_DistillUpdate)->Unit(benchmark::kMicrosecond);
-BENCHMARK(BM_DistillUpdateWithEncoder)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_DistillUpdate)->Arg(1)->Arg(2)->ArgName("threads")->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_DistillUpdateWithEncoder)->Arg(1)->Arg(2)->ArgName("threads")->Unit(benchmark::kMicrosecond);
 
 // Batch-1 act() on a 64-D state: encoder trunk + actor; deterministic (arg 1) or stochastic (arg 0).
 void BM_Act(benchmark::State& state) {

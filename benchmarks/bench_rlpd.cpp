@@ -1,7 +1,8 @@
 // One RLPD learner step (2 critic updates + 1 actor/temperature update, each on a fresh batch of
 // 128 online + 128 demo transitions): batch 256, obs 64, act 6, 256x256 actor and twin LayerNorm
 // critics. Arg 0: no encoder trunk (the state feeds the heads, the reference configuration);
-// arg 256: the Linear(256) -> LayerNorm -> tanh state adapter of CIDER in front.
+// arg 256: the Linear(256) -> LayerNorm -> tanh state adapter of CIDER in front. threads: the
+// learner's threads (RlpdConfig::threads; the same results on every count).
 //   ./build/benchmarks/bench_rlpd --benchmark_repetitions=5
 #include "cider/algo/rlpd.hpp"
 
@@ -51,6 +52,7 @@ void BM_LearnerStep(benchmark::State& state) {
   const int trunk = int(state.range(0));
   RlpdConfig cfg;
   cfg.model.trunk_features = trunk;
+  cfg.threads = int(state.range(1));
   const ObservationSpec spec{kObs, {}};
   Rlpd<float> learner(spec, kAct, cfg, 1);
   ReplayBuffer online(spec, kAct, 20000), demo(spec, kAct, 5000);
@@ -63,7 +65,7 @@ void BM_LearnerStep(benchmark::State& state) {
   state.counters["GFLOP/s"] = benchmark::Counter(flops * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
   state.counters["MFLOP"] = flops * 1e-6;
 }
-BENCHMARK(BM_LearnerStep)->Arg(0)->Arg(256)->ArgName("trunk")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_LearnerStep)->ArgsProduct({{0, 256}, {1, 2}})->ArgNames({"trunk", "threads"})->Unit(benchmark::kMillisecond);
 }  // namespace
 
 BENCHMARK_MAIN();

@@ -1,13 +1,15 @@
 // Gemm<float> against a naive double-precision product over many shapes (tile multiples and
 // not), all transpose combinations, overwrite and accumulate, with every kernel this CPU runs
-// (Eigen's, and cider's AVX2 and AVX-512 kernels where the CPU has them). Gemm must pick the
-// widest of cider's kernels the CPU has, not fall back to Eigen's.
+// (Eigen's, and cider's AVX2 and AVX-512 kernels where the CPU has them). cider's two kernels must
+// give the same bits on every shape covered (gemm.hpp says why), and Gemm must pick the widest of
+// them the CPU has, not fall back to Eigen's.
 #include <doctest/doctest.h>
 
 #include "cider/autodiff/gemm.hpp"
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <fstream>
 #include <limits>
 #include <optional>
@@ -57,8 +59,9 @@ Stored random_stored(Eigen::Index rows, Eigen::Index cols, std::mt19937& rng) {
 }
 
 // Runs C = op(A) op(B) and C += op(A) op(B) and compares both with the double-precision product,
-// entry by entry within (k + 2) float epsilons of sum_p |op(A)_ip op(B)_pj| + |C0_ij|.
-void check_product(Gemm<float>& gemm, GemmKernel kernel, Eigen::Index m, Eigen::Index n, Eigen::Index k, bool ta, bool tb,
+// entry by entry within (k + 2) float epsilons of sum_p |op(A)_ip op(B)_pj| + |C0_ij|. Returns
+// both results (overwrite, then accumulate) and checks that the kernel asked for computed them.
+std::vector<float> check_product(Gemm<float>& gemm, GemmKernel kernel, Eigen::Index m, Eigen::Index n, Eigen::Index k, bool ta, bool tb,
                    unsigned seed) {
   std::mt19937 rng(seed);
   const Stored a = ta ? random_stored(k, m, rng) : random_stored(m, k, rng);
@@ -81,11 +84,14 @@ void check_product(Gemm<float>& gemm, GemmKernel kernel, Eigen::Index m, Eigen::
   const ConstMap am(a.data(), a.rows, a.cols), bm(b.data(), b.rows, b.cols);
 
   INFO("kernel=" << int(kernel) << " m=" << m << " n=" << n << " k=" << k << " trans_a=" << ta << " trans_b=" << tb);
+  std::vector<float> results;
   for (const bool accumulate : {false, true}) {
     INFO("accumulate=" << accumulate);
     Stored c(m, n, kGuard);
     for (Eigen::Index i = 0; i < m * n; ++i) c.data()[i] = accumulate ? c0.data()[i] : kNan;  // overwrite must not read C
     gemm.run(kernel, Map(c.data(), m, n), am, ta, bm, tb, accumulate);
+    CHECK(gemm.last_kernel() == (Gemm<float>::kernel_for(m, n, k) == GemmKernel::eigen ? GemmKernel::eigen : kernel));
+    results.insert(results.end(), c.data(), c.data() + m * n);
     double worst = 0;  // largest error in units of the entry's tolerance
     for (Eigen::Index j = 0; j < n; ++j)
       for (Eigen::Index i = 0; i < m; ++i) {
@@ -97,6 +103,7 @@ void check_product(Gemm<float>& gemm, GemmKernel kernel, Eigen::Index m, Eigen::
     CHECK(worst <= 1.0);
     CHECK(c.pad_intact(kGuard));
   }
+  return results;
 }
 
 // The kernels this CPU runs, Eigen's first.
@@ -107,12 +114,26 @@ std::vector<GemmKernel> runnable_kernels() {
   return kernels;
 }
 
-// One Gemm object runs every kernel in turn, so the kernels share (and must not corrupt) its buffers.
+// Bitwise equality of two results (NaN included), so that a mismatch names no tolerance.
+bool same_bits(const std::vector<float>& x, const std::vector<float>& y) {
+  return x.size() == y.size() && std::memcmp(x.data(), y.data(), x.size() * sizeof(float)) == 0;
+}
+
+// One Gemm object runs every kernel in turn, so the kernels share (and must not corrupt) its
+// buffers; cider's kernels (all but Eigen's) must agree bit for bit.
 void check_all_transposes(Gemm<float>& gemm, Eigen::Index m, Eigen::Index n, Eigen::Index k) {
-  for (const GemmKernel kernel : runnable_kernels())
-    for (int ta = 0; ta < 2; ++ta)
-      for (int tb = 0; tb < 2; ++tb)
-        check_product(gemm, kernel, m, n, k, ta, tb, unsigned(m * 7919 + n * 104729 + k * 31 + ta * 2 + tb));
+  for (int ta = 0; ta < 2; ++ta)
+    for (int tb = 0; tb < 2; ++tb) {
+      std::optional<std::vector<float>> first_of_ciders;
+      for (const GemmKernel kernel : runnable_kernels()) {
+        const std::vector<float> c = check_product(gemm, kernel, m, n, k, ta, tb, unsigned(m * 7919 + n * 104729 + k * 31 + ta * 2 + tb));
+        if (kernel == GemmKernel::eigen) continue;
+        if (!first_of_ciders) first_of_ciders = c;
+        INFO("kernel " << int(kernel) << " against cider's first, m=" << m << " n=" << n << " k=" << k << " trans_a=" << ta
+                       << " trans_b=" << tb);
+        CHECK(same_bits(c, *first_of_ciders));
+      }
+    }
 }
 
 // The flags of the first "flags" line of /proc/cpuinfo (an x86-64 Linux CPU), read independently
@@ -156,9 +177,9 @@ TEST_CASE("Gemm<float> picks the widest of cider's kernels the CPU lists") {
   CHECK(Gemm<float>::kernel_for(256, 256, 0) == GemmKernel::eigen);
 }
 
-TEST_CASE("Gemm<float>::run takes the kernel kernel_for() names, and each kernel is its own") {
-  // The kernels sum in different orders (k = 1000 in blocks of 250 against Eigen's blocks), so the
-  // bits show which one ran.
+TEST_CASE("Gemm<float>::run takes the kernel kernel_for() names; Eigen's sums in another order than cider's") {
+  // k = 1000 runs in cider's blocks of 250 and in Eigen's own blocks: the bits of Eigen's product
+  // differ from cider's kernels', which agree with each other.
   const Eigen::Index m = 40, n = 30, k = 1000;
   const Mf a = Mf::Random(m, k), b = Mf::Random(k, n);
   Gemm<float> gemm;
@@ -171,13 +192,21 @@ TEST_CASE("Gemm<float>::run takes the kernel kernel_for() names, and each kernel
     return c;
   };
   const Mf via_run = product(std::nullopt);
+  CHECK(gemm.last_kernel() == Gemm<float>::kernel_for(m, n, k));
   CHECK(via_run == product(Gemm<float>::kernel_for(m, n, k)));
-  const std::vector<GemmKernel> kernels = runnable_kernels();
-  for (std::size_t i = 0; i < kernels.size(); ++i)
-    for (std::size_t j = i + 1; j < kernels.size(); ++j) {
-      INFO("kernels " << int(kernels[i]) << " and " << int(kernels[j]));
-      CHECK(product(kernels[i]) != product(kernels[j]));
-    }
+  const Mf eigens = product(GemmKernel::eigen);
+  CHECK(gemm.last_kernel() == GemmKernel::eigen);
+  for (const GemmKernel kernel : runnable_kernels()) {
+    if (kernel == GemmKernel::eigen) continue;
+    INFO("kernel " << int(kernel));
+    const Mf ciders = product(kernel);
+    CHECK(gemm.last_kernel() == kernel);
+    CHECK(ciders != eigens);
+  }
+  // A matrix-vector product takes Eigen's expression path whatever kernel is asked for.
+  Mf c(m, 1);
+  gemm.run(runnable_kernels().back(), Map(c.data(), m, 1), ConstMap(a.data(), m, k), false, ConstMap(b.data(), k, 1), false, false);
+  CHECK(gemm.last_kernel() == GemmKernel::eigen);
 }
 
 TEST_CASE("Gemm::run refuses a kernel the CPU or the scalar type does not have") {

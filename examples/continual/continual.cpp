@@ -275,6 +275,13 @@ int main(int argc, char** argv) {
   std::string label;
   run->add_option("--label", label, "how summaries and pictures name this run (default: the method), e.g. for an ablation");
   run->add_option("--out", out, "run directory (default runs/<method>-<suite>-s<seed>)");
+  int threads = 1;
+  run->add_option("--threads", threads,
+                  "the learner's threads (0: one per core); the results are the same bits on every count, only the wall time "
+                  "changes (on the project machine 2 threads gain ~10% with 256-wide networks and nothing below: "
+                  "docs/performance.md)")
+      ->check(CLI::Range(0, 256))
+      ->capture_default_str();
   run->add_flag("--print-config", print_config, "print the full configuration as JSON and exit");
   ActingOptions acting;
   run->add_option("--actors", acting.actors,
@@ -320,6 +327,7 @@ int main(int argc, char** argv) {
     cfg.rlpd.target_entropy = suite.info.target_entropy;
     cfg.rlpd.bc_weight = suite.info.bc_weight;
     cfg = with_settings(cfg, suite.info.preset(preset));
+    cfg.rlpd.threads = threads;  // before --config, which may set rlpd.threads too
     BaselineOptions baselines;
     if (preset == "quick") {
       cfg = quick_preset(cfg, suite.info);

@@ -130,6 +130,7 @@ class InteractiveDistillation {
   // One update of the retention objective (during a stage k > 0); returns its loss.
   double distill_update() {
     if (!method_.retention || !distill_adam_) throw std::logic_error("InteractiveDistillation::distill_update outside a retention stage");
+    distill_tape_.set_pool(learner_->pool());
     distill_tape_.reset(distill_mask_);
     const Var<T> l = method_.retention->loss(distill_tape_, learner_->model());
     distill_tape_.backward(l);

@@ -38,6 +38,9 @@ struct RlpdConfig {
   // tanh(mu(s)) and the recorded action, summed over action dimensions. 0 (the paper's RLPD) is off.
   double bc_weight = 0;
   int augment_pad = 4;  // random-crop padding for camera images (0 = off)
+  // Threads of the learner's updates (0: one per hardware thread). The results do not depend on it:
+  // the updates' GEMMs and layer norms split rows or columns so that every entry has one thread's bits.
+  int threads = 1;
   GradientRouter routing = GradientRouter::preset("default");
 
   template <class Self, class Visit>
@@ -56,6 +59,7 @@ struct RlpdConfig {
     v.value("entropy_backup", c.entropy_backup);
     v.number("bc_weight", c.bc_weight, Range::closed(0, 1e6));
     v.number("augment_pad", c.augment_pad, Range::closed(0, 1024));
+    v.number("threads", c.threads, Range::closed(0, 256));
     v.value("routing", c.routing);
   }
   void validate(const std::string& where = "RlpdConfig") const { detail::check_config(*this, where); }
@@ -84,6 +88,8 @@ class Rlpd {
     critic_adam_ = std::make_unique<Adam<T>>(model_.store, critic_mask_, config_.adam);
     actor_adam_ = std::make_unique<Adam<T>>(model_.store, actor_mask_, config_.adam);
     temperature_adam_ = std::make_unique<Adam<T>>(model_.store, temperature_mask_, config_.adam);
+    if (config_.threads != 1) pool_ = std::make_unique<ThreadPool>(config_.threads);
+    for (Tape<T>* t : {&tape_target_, &tape_critic_, &tape_actor_, &tape_temperature_}) t->set_pool(pool_.get());
     batch_.resize(spec, action_dim, config_.batch_size);
     for (const CameraSpec& c : spec.cameras) crops_.emplace_back(c.channels, c.height, c.width, config_.augment_pad);
   }
@@ -237,6 +243,8 @@ class Rlpd {
   const Batch<T>& last_batch() const { return batch_; }
   const RlpdConfig& config() const { return config_; }
   const RoutingReport& routing_report() const { return report_; }
+  // The threads the updates run on (nullptr with threads = 1), for other streams' tapes.
+  ThreadPool* pool() const { return pool_.get(); }
   std::mt19937_64& rng() { return rng_; }
   Adam<T>& critic_adam() { return *critic_adam_; }
   Adam<T>& actor_adam() { return *actor_adam_; }
@@ -251,6 +259,7 @@ class Rlpd {
   }
 
   RlpdConfig config_;
+  std::unique_ptr<ThreadPool> pool_;
   ActorCritic<T> model_;
   std::mt19937_64 rng_;
   std::normal_distribution<double> normal_;

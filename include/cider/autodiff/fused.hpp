@@ -13,44 +13,80 @@ namespace fused_detail {
 
 template <class T> constexpr T half_log_two_pi() { return T(0.91893853320467274178); }
 
-// Shared by layer_norm and layer_norm_tanh (index[0] = 1: the output went through tanh). One pass
-// over the columns computes every gradient the inputs take; n.scratch holds the current column's
-// gradient before the optional tanh (column 0) and the sums for gamma and beta (columns 1, 2).
+// Shared by layer_norm and layer_norm_tanh (index[0] = 1: the output went through tanh). On one
+// thread, one pass over the columns computes every gradient the inputs take; n.scratch holds the
+// current column's gradient before the optional tanh (column 0) and the sums for gamma and beta
+// (columns 1, 2). With the tape's pool, part 0 sums gamma's and beta's gradients over every column
+// in the same order, and the parts split the columns of the input's gradient (part p's column
+// gradient in scratch column 3 + p), so each entry has the bits one thread gives it.
 template <class T> void layer_norm_bw(Tape<T>& t, Node<T>& n) {
   using Map = typename Tape<T>::Map;
   const int x = n.inputs[0], gamma = n.inputs[1], beta = n.inputs[2];
   const bool fused_tanh = n.index[0] == 1;
-  const bool want_gamma = t.wants_grad(gamma), want_beta = t.wants_grad(beta);
+  const bool want_gamma = t.wants_grad(gamma), want_beta = t.wants_grad(beta), want_x = t.wants_grad(x);
   const auto g_in = t.grad_in(n);
   const auto y = t.value(n.id);
   const Matrix<T>& xhat = n.aux;
   const auto gam = t.value(gamma).col(0).array();
   const T inv_d = T(1) / T(n.rows);
-  n.scratch.resize(n.rows, 3);
-  auto g = n.scratch.col(0).array();
+  ThreadPool* pool = t.pool();
+  const int parts = pool && want_x && n.rows * n.cols >= Tape<T>::kParallelEntries ? int(std::min<Eigen::Index>(pool->threads(), n.cols)) : 1;
+  n.scratch.resize(n.rows, 3 + parts);
   auto dgamma = n.scratch.col(1).array();
   auto dbeta = n.scratch.col(2).array();
   dgamma.setZero();
   dbeta.setZero();
-  auto pass = [&](Map* dx, bool assign) {
-    for (Eigen::Index c = 0; c < n.cols; ++c) {
-      if (fused_tanh) g = g_in.col(c).array() * (T(1) - y.col(c).array().square());
-      else g = g_in.col(c).array();
-      const auto xh = xhat.col(c).array();
-      if (want_gamma) dgamma += g * xh;
-      if (want_beta) dbeta += g;
-      if (!dx) continue;
-      // dx = inv_std * (gg - mean(gg) - xhat * mean(gg * xhat)), with gg = g * gamma.
-      const auto gg = g * gam;
-      const T m1 = gg.sum() * inv_d;
-      const T m2 = (gg * xh).sum() * inv_d;
-      const T inv_std = n.aux2(0, c);
-      if (assign) dx->col(c).array() = inv_std * (gg - m1 - xh * m2);
-      else dx->col(c).array() += inv_std * (gg - m1 - xh * m2);
-    }
+  auto column_grad = [&](auto& g, Eigen::Index c) {
+    if (fused_tanh) g = g_in.col(c).array() * (T(1) - y.col(c).array().square());
+    else g = g_in.col(c).array();
   };
-  if (t.wants_grad(x)) t.accumulate_with(x, [&](Map dx, bool assign) { pass(&dx, assign); });
-  else pass(nullptr, false);
+  auto scale_and_bias = [&](auto& g, Eigen::Index c) {
+    const auto xh = xhat.col(c).array();
+    if (want_gamma) dgamma += g * xh;
+    if (want_beta) dbeta += g;
+  };
+  auto input_grad = [&](Map& dx, bool assign, auto& g, Eigen::Index c) {
+    // dx = inv_std * (gg - mean(gg) - xhat * mean(gg * xhat)), with gg = g * gamma.
+    const auto xh = xhat.col(c).array();
+    const auto gg = g * gam;
+    const T m1 = gg.sum() * inv_d;
+    const T m2 = (gg * xh).sum() * inv_d;
+    const T inv_std = n.aux2(0, c);
+    if (assign) dx.col(c).array() = inv_std * (gg - m1 - xh * m2);
+    else dx.col(c).array() += inv_std * (gg - m1 - xh * m2);
+  };
+  auto g0 = n.scratch.col(0).array();
+  if (parts == 1) {
+    auto pass = [&](Map* dx, bool assign) {
+      for (Eigen::Index c = 0; c < n.cols; ++c) {
+        column_grad(g0, c);
+        scale_and_bias(g0, c);
+        if (dx) input_grad(*dx, assign, g0, c);
+      }
+    };
+    if (want_x) t.accumulate_with(x, [&](Map dx, bool assign) { pass(&dx, assign); });
+    else pass(nullptr, false);
+  } else {
+    t.accumulate_with(x, [&](Map dx, bool assign) {
+      // Part 0 also sums gamma's and beta's gradients: it takes a quarter of a share of columns.
+      const bool sums = want_gamma || want_beta;
+      const long long units = 4LL * (parts - 1) + (sums ? 1 : 4);
+      pool->run(parts, [&](int p) {
+        const long long u0 = p == 0 ? 0 : (sums ? 1 : 4) + 4LL * (p - 1), u1 = p == 0 ? (sums ? 1 : 4) : u0 + 4;
+        const Eigen::Index c0 = Eigen::Index(n.cols * u0 / units), c1 = Eigen::Index(n.cols * u1 / units);
+        auto g = n.scratch.col(3 + p).array();
+        if (p == 0 && sums)
+          for (Eigen::Index c = 0; c < n.cols; ++c) {
+            column_grad(g0, c);
+            scale_and_bias(g0, c);
+          }
+        for (Eigen::Index c = c0; c < c1; ++c) {
+          column_grad(g, c);
+          input_grad(dx, assign, g, c);
+        }
+      });
+    });
+  }
   if (want_gamma) t.accumulate(gamma, n.scratch.col(1));
   if (want_beta) t.accumulate(beta, n.scratch.col(2));
 }
@@ -133,16 +169,18 @@ Var<T> layer_norm(Var<T> x, Var<T> gamma, Var<T> beta, T eps, bool with_tanh, co
   n.aux2.resize(1, x.cols());
   auto y = t.out(n);
   const T inv_d = T(1) / T(x.rows());
-  for (Eigen::Index c = 0; c < x.cols(); ++c) {
-    const auto xc = xv.col(c).array();
-    const T mu = xc.sum() * inv_d;
-    const T inv_std = T(1) / std::sqrt((xc - mu).square().sum() * inv_d + eps);
-    n.aux2(0, c) = inv_std;
-    auto xhat = n.aux.col(c).array();
-    xhat = (xc - mu) * inv_std;
-    if (with_tanh) y.col(c).array() = (xhat * gv + bv).tanh();
-    else y.col(c).array() = xhat * gv + bv;
-  }
+  t.for_columns(x.cols(), x.rows() * x.cols(), [&](Eigen::Index c0, Eigen::Index c1) {
+    for (Eigen::Index c = c0; c < c1; ++c) {
+      const auto xc = xv.col(c).array();
+      const T mu = xc.sum() * inv_d;
+      const T inv_std = T(1) / std::sqrt((xc - mu).square().sum() * inv_d + eps);
+      n.aux2(0, c) = inv_std;
+      auto xhat = n.aux.col(c).array();
+      xhat = (xc - mu) * inv_std;
+      if (with_tanh) y.col(c).array() = (xhat * gv + bv).tanh();
+      else y.col(c).array() = xhat * gv + bv;
+    }
+  });
   return {&t, n.id};
 }
 }  // namespace fused_detail

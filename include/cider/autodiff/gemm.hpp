@@ -15,15 +15,21 @@
 // different -march flags agree on Gemm, Tape and everything that embeds them. Eigen's kernel is
 // Eigen's inline code, compiled with each translation unit's flags as any Eigen product is; its
 // objects' layout is the same.
+// cider's two kernels give the same bits on every shape: they share the blocking (kc depends on k
+// alone) and the packing, and each entry of C is, per block of kc inner indices, a chain of FMAs in
+// index order started from zero, then added to C; only the register tile differs. Eigen's kernel
+// blocks and sums in its own order, so its bits differ from theirs.
 
 #include "cider/autodiff/gemm_avx2.hpp"
 #include "cider/autodiff/gemm_avx512.hpp"
+#include "cider/core/thread_pool.hpp"
 
 #include <Eigen/Core>
 
 #include <algorithm>
 #include <stdexcept>
 #include <type_traits>
+#include <vector>
 
 namespace cider {
 
@@ -57,16 +63,40 @@ class Gemm {
     if (which != GemmKernel::eigen && !unit_or_tiny(m, n, k)) {
       if constexpr (kFloat) {
 #if CIDER_GEMM_AVX512 && CIDER_GEMM_AVX2
-        if (which == GemmKernel::avx512)
-          gemm_avx512::gemm(m, n, k, a.data(), a.rows(), trans_a, b.data(), b.rows(), trans_b, c.data(), c.rows(), accumulate,
-                            simd_);
-        else
-          gemm_avx2::gemm(m, n, k, a.data(), a.rows(), trans_a, b.data(), b.rows(), trans_b, c.data(), c.rows(), accumulate,
-                          simd_);
+        last_kernel_ = which;
+        const T* ad = a.data();
+        const T* bd = b.data();
+        T* cd = c.data();
+        const Eigen::Index lda = a.rows(), ldb = b.rows(), ldc = c.rows();
+        auto product = [&](Eigen::Index rows, Eigen::Index cols, const T* ap, const T* bp, T* cp, packed_gemm::Workspace& ws) {
+          if (which == GemmKernel::avx512) gemm_avx512::gemm(rows, cols, k, ap, lda, trans_a, bp, ldb, trans_b, cp, ldc, accumulate, ws);
+          else gemm_avx2::gemm(rows, cols, k, ap, lda, trans_a, bp, ldb, trans_b, cp, ldc, accumulate, ws);
+        };
+        const int parts = parts_for(m, n, k);
+        last_parts_ = parts;
+        if (parts == 1) {
+          product(m, n, ad, bd, cd, simd_);
+          return;
+        }
+        // Each part computes whole rows or whole columns of C, every entry as one thread would.
+        const bool by_columns = n >= m;
+        pool_->run(parts, [&](int p) {
+          packed_gemm::Workspace& ws = p == 0 ? simd_ : part_ws_[std::size_t(p - 1)];
+          if (by_columns) {
+            const PartRange r = part_range(n, parts, p, kColumnAlign);
+            if (r.end > r.begin)
+              product(m, r.end - r.begin, ad, trans_b ? bd + r.begin : bd + r.begin * ldb, cd + r.begin * ldc, ws);
+          } else {
+            const PartRange r = part_range(m, parts, p, kRowAlign);
+            if (r.end > r.begin) product(r.end - r.begin, n, trans_a ? ad + r.begin * lda : ad + r.begin, bd, cd + r.begin, ws);
+          }
+        });
         return;
 #endif
       }
     }
+    last_kernel_ = GemmKernel::eigen;
+    last_parts_ = 1;
     if (!accumulate) c.setZero();
     if (unit_or_tiny(m, n, k)) {
       small(c, a, trans_a, b, trans_b);
@@ -88,6 +118,30 @@ class Gemm {
     if (cpu_runs(GemmKernel::avx2)) return GemmKernel::avx2;
     return GemmKernel::eigen;
   }
+
+  // Splits the products of cider's kernels that are large enough across the pool's threads, by
+  // whole rows or whole columns of C, so that every entry has the bits one thread gives it (Eigen's
+  // kernel and the expression path stay on the calling thread). nullptr: one thread. The pool
+  // must outlive its use here; it is not owned.
+  void set_pool(ThreadPool* pool) {
+    pool_ = pool;
+    const std::size_t workers = pool ? std::size_t(pool->threads() - 1) : 0;
+    if (part_ws_.size() < workers) part_ws_.resize(workers);
+  }
+  ThreadPool* pool() const { return pool_; }
+
+  // How many parts a product of these sizes is split into with the pool set (1 without one).
+  int parts_for(Eigen::Index m, Eigen::Index n, Eigen::Index k) const {
+    if (!pool_ || pool_->threads() < 2 || double(m) * double(n) * double(k) < kParallelMin) return 1;
+    const Eigen::Index units = n >= m ? n / kColumnAlign : m / kRowAlign;
+    return int(std::clamp<Eigen::Index>(units, 1, pool_->threads()));
+  }
+  // The number of parts the last product was split into.
+  int last_parts() const { return last_parts_; }
+
+  // The kernel that computed the last product (Eigen's for products on its expression path); for
+  // tests, since cider's kernels give the same bits (below).
+  GemmKernel last_kernel() const { return last_kernel_; }
 
   // Whether this CPU and its OS run the kernel's instructions; asked once per kernel.
   static bool cpu_runs(GemmKernel which) {
@@ -145,6 +199,18 @@ class Gemm {
   }
 
   Buffer buffer_a_, buffer_b_;
+  // Products of fewer multiply-adds stay on one thread (a split costs ~1 us). Whether a split
+  // pays depends less on one product than on the whole update: an operand another core wrote
+  // costs ~10x a local one to read, so an update pays when most of its operations split alike
+  // (128-wide networks, batch 256: a stage 0.67x one thread's time) and loses when its
+  // operations are small (64-wide, batch 128: 1.5x); docs/performance.md.
+  static constexpr double kParallelMin = 1 << 17;
+  static constexpr Eigen::Index kColumnAlign = 12, kRowAlign = 32;  // whole register tiles of both kernels
+
+  GemmKernel last_kernel_ = GemmKernel::eigen;
+  int last_parts_ = 1;
+  ThreadPool* pool_ = nullptr;
+  std::vector<packed_gemm::Workspace> part_ws_;  // the workers' packing buffers
   packed_gemm::Workspace simd_;  // cider's kernels' buffers, held on every target and CPU: the layout is the same everywhere
 };
 

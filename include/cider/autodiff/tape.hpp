@@ -12,6 +12,7 @@
 
 #include <Eigen/Core>
 
+#include <algorithm>
 #include <initializer_list>
 #include <stdexcept>
 #include <string>
@@ -226,6 +227,31 @@ class Tape {
   }
   Gemm<T>& gemm() { return gemm_; }
 
+  // Lets the tape's GEMMs and column-parallel ops use the pool's threads (nullptr: one thread).
+  // Results do not depend on it: every op split across threads gives each entry the bits one
+  // thread gives it. The pool must outlive its use here; it is not owned.
+  void set_pool(ThreadPool* pool) {
+    pool_ = pool;
+    gemm_.set_pool(pool);
+  }
+  ThreadPool* pool() const { return pool_; }
+
+  // Calls part(begin, end) on column ranges that cover [0, cols), in parallel when the pool has
+  // threads and the op touches at least kParallelEntries entries (entries = its rows x cols).
+  template <class Part>
+  void for_columns(Eigen::Index cols, Eigen::Index entries, Part&& part) {
+    const int parts = pool_ && entries >= kParallelEntries ? int(std::min<Eigen::Index>(pool_->threads(), cols)) : 1;
+    if (parts <= 1) {
+      part(Eigen::Index(0), cols);
+      return;
+    }
+    pool_->run(parts, [&](int p) {
+      const PartRange r = part_range(cols, parts, p);
+      if (r.end > r.begin) part(Eigen::Index(r.begin), Eigen::Index(r.end));
+    });
+  }
+  static constexpr Eigen::Index kParallelEntries = 8192;
+
   void check_var(Var<T> v, const char* op) const {
     if (v.tape != this || v.id < 0 || v.id >= size_)
       throw std::invalid_argument(std::string(op) + ": variable does not belong to this tape (or the tape was reset)");
@@ -237,6 +263,7 @@ class Tape {
   int size_ = 0;
   GroupMask trainable_;
   MatrixT seed_;
+  ThreadPool* pool_ = nullptr;
   Gemm<T> gemm_;
 };
 

@@ -62,11 +62,49 @@ else()
   message(STATUS "python3 not found: the test snippet:guide_excerpts is not registered")
 endif()
 
-# The include direction between layers (scripts/check_layers.py), and that the check fails on a
-# header that includes upward.
-if(Python3_Interpreter_FOUND)
-  add_test(NAME layers:include_direction COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_layers.py ${PROJECT_SOURCE_DIR}/include/cider)
-  add_test(NAME layers:check_refuses_upward_include
-           COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_layers.py ${CMAKE_CURRENT_SOURCE_DIR}/layer_fixture)
-  set_tests_properties(layers:check_refuses_upward_include PROPERTIES PASS_REGULAR_EXPRESSION "includes cider/algo/rlpd.hpp, a higher layer")
+# The include direction between layers and CMake targets (scripts/check_layers.py) on the real
+# headers, and that the check fails on each fixture of tests/layer_fixture (each a small
+# include/cider tree with one kind of violation), naming the file, the line and the rule.
+# The check needs python3 (scripts/setup.sh installs it): without it, configuration fails rather
+# than leaving the tests out.
+find_package(Python3 COMPONENTS Interpreter QUIET)
+if(NOT Python3_Interpreter_FOUND)
+  message(FATAL_ERROR "python3 not found: the layer tests (layers:*, scripts/check_layers.py) need it. "
+                      "Install python3 (scripts/setup.sh does) or pass -DPython3_EXECUTABLE=<path>.")
 endif()
+set(cider_check_layers ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_layers.py)
+add_test(NAME layers:include_direction
+         COMMAND ${cider_check_layers} ${PROJECT_SOURCE_DIR}/include/cider --cmake ${PROJECT_SOURCE_DIR}/CMakeLists.txt)
+# layers:<name> runs the check on layer_fixture/<fixture>/cider and passes when the output holds
+# `message` and a non-zero count of violations.
+function(cider_layer_fixture_test name fixture message)
+  set(cmake_file ${PROJECT_SOURCE_DIR}/CMakeLists.txt)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/layer_fixture/${fixture}/CMakeLists.txt)
+    set(cmake_file ${CMAKE_CURRENT_SOURCE_DIR}/layer_fixture/${fixture}/CMakeLists.txt)
+  endif()
+  add_test(NAME layers:${name}
+           COMMAND ${cider_check_layers} ${CMAKE_CURRENT_SOURCE_DIR}/layer_fixture/${fixture}/cider --cmake ${cmake_file})
+  set_tests_properties(layers:${name} PROPERTIES
+    PASS_REGULAR_EXPRESSION "${message}.*check_layers: [0-9]+ files, [0-9]+ includes, [1-9][0-9]* violations")
+endfunction()
+cider_layer_fixture_test(check_refuses_upward_include upward
+  "core/upward\\.hpp:3: #include \"cider/algo/rlpd\\.hpp\": rank rule: core/ \\(rank 1\\) includes algo/ \\(rank 7\\), a higher layer")
+cider_layer_fixture_test(check_refuses_relative_upward_include relative
+  "core/relative\\.hpp:3: #include \"\\.\\./algo/rlpd\\.hpp\": rank rule: core/ \\(rank 1\\) includes algo/ \\(rank 7\\), a higher layer")
+cider_layer_fixture_test(check_refuses_upward_include_in_ipp ipp
+  "autodiff/tape\\.ipp:3: #include <cider/nn/mlp\\.hpp>: rank rule: autodiff/ \\(rank 2\\) includes nn/ \\(rank 3\\), a higher layer")
+cider_layer_fixture_test(check_refuses_peer_include peer
+  "nn/mlp\\.hpp:4: #include \"\\.\\./optim/adam\\.hpp\": rank rule: nn/ includes optim/, a peer layer \\(both rank 3\\)")
+cider_layer_fixture_test(check_refuses_tools_including_fleet target_fleet
+  "tools/svg\\.hpp:4: #include \"cider/fleet/transport\\.hpp\": target rule: tools/ is in cider::tools, which does not link cider::fleet")
+cider_layer_fixture_test(check_refuses_testing_including_baselines target_baselines
+  "testing/tasks\\.hpp:4: #include \"cider/baselines/ewc\\.hpp\": target rule: testing/ is in cider::tools, which does not link cider::baselines")
+cider_layer_fixture_test(check_refuses_zeromq_outside_fleet target_zeromq
+  "algo/learner\\.hpp:4: #include <zmq\\.hpp>: target rule: algo/ is in cider::rl, which does not link cppzmq")
+cider_layer_fixture_test(check_refuses_cmake_drift cmake_drift
+  "target cider_tools \\(cider::tools\\), which check_layers\\.py maps layers to, is not defined there")
+# It says that it cannot run (and exits with 2) when it has nothing to read.
+add_test(NAME layers:check_fails_without_input
+         COMMAND ${cider_check_layers} ${CMAKE_CURRENT_SOURCE_DIR}/layer_fixture/no_such_tree/cider)
+set_tests_properties(layers:check_fails_without_input PROPERTIES
+  PASS_REGULAR_EXPRESSION "check_layers: cannot run: .*no_such_tree/cider is not a directory")

@@ -188,15 +188,15 @@ TEST_CASE("run report: JSON round trip and derived metrics") {
   CHECK(to_json(run_report_from_json(pj)) == pj);
 }
 
-TEST_CASE("run report: write_report writes report.json and three pictures") {
+TEST_CASE("run report: write_report writes report.json and four pictures") {
   TempDir dir("report-");
   const RunReport r = make_run("CIDER", 3, 2);
   write_report(r, dir.path / "run");
-  const std::set<std::string> expected = {"report.json", "success_matrix.svg", "stage_average.svg", "learning_curves.svg"};
+  const std::set<std::string> expected = {"report.json", "success_matrix.svg", "stage_average.svg", "learning_curves.svg", "retention.svg"};
   std::set<std::string> found;
   for (const auto& e : fs::directory_iterator(dir.path / "run")) found.insert(e.path().filename().string());
   CHECK(found == expected);  // no temporaries left behind
-  for (const char* svg_name : {"success_matrix.svg", "stage_average.svg", "learning_curves.svg"})
+  for (const char* svg_name : {"success_matrix.svg", "stage_average.svg", "learning_curves.svg", "retention.svg"})
     CHECK_MESSAGE(well_formed(dir.path / "run" / svg_name), svg_name);
   const std::string heat = read_text(dir.path / "run" / "success_matrix.svg");
   CHECK(contains(heat, ">79%<"));
@@ -217,6 +217,27 @@ TEST_CASE("run report: write_report writes report.json and three pictures") {
   CHECK(contains(ringed, "r=\"7\" fill=\"none\""));
   restored.reference_curves.clear();  // one chart of all stages
   CHECK(contains(learning_curves_svg(restored), ">Stage 2: Toothbrush Hanging (ringed: handed over)<"));
+}
+
+TEST_CASE("run report: the retention picture draws each task after every later stage, and its drift") {
+  const RunReport r = make_run("CIDER", 1, 2);
+  const std::string with_drift = retention_svg(r);
+  CHECK(contains(with_drift, ">Success after each stage<"));
+  CHECK(contains(with_drift, ">Drift on each task archive<"));
+  CHECK(contains(with_drift, "KL(policy || teacher), nats"));
+  for (const std::string& task : kTasks) CHECK(contains(with_drift, task));
+  // Success: one line per task (the last task's is one point, drawn as a marker in a polyline of
+  // one point); drift: one line per earlier task (tasks 1 and 2 of 3), 0.01-0.02 nats, so the axis
+  // tops out at 0.1 and is labelled in nats, not percent.
+  std::size_t lines = 0;
+  for (std::size_t at = with_drift.find("<polyline"); at != std::string::npos; at = with_drift.find("<polyline", at + 1)) ++lines;
+  CHECK(lines == 3 + 2);
+  CHECK(contains(with_drift, ">0.1<"));
+  RunReport finetune = make_run("Finetune", 1, 5);
+  for (StageRecord& s : finetune.stages) s.teacher_kl.clear();
+  const std::string without = retention_svg(finetune);
+  CHECK(contains(without, ">Success after each stage<"));
+  CHECK_FALSE(contains(without, "Drift"));
 }
 
 TEST_CASE("run report: bad input names the field") {

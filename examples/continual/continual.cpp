@@ -101,6 +101,22 @@ void print_matrix(const RunReport& r) {
   std::cout << std::setw(24) << "A_k";
   for (int k = 0; k < r.success.completed_stages(); ++k) std::cout << std::setw(7) << std::fixed << std::setprecision(0) << 100 * r.success.stage_average(k);
   std::cout << "\n";
+  bool any_drift = false;
+  for (const StageRecord& s : r.stages) any_drift = any_drift || !s.teacher_kl.empty();
+  if (!any_drift) return;
+  std::cout << "\nDrift on each task's archive, KL(policy || teacher) in nats at the end of each later stage:\n"
+            << std::setw(24) << "task \\ after stage";
+  for (int k = 0; k < n; ++k) std::cout << std::setw(7) << k + 1;
+  std::cout << "\n";
+  for (int i = 0; i < n; ++i) {
+    std::cout << std::setw(24) << r.task_names[std::size_t(i)].substr(0, 23);
+    for (int k = 0; k < n && k < int(r.stages.size()); ++k) {
+      const std::vector<double>& kl = r.stages[std::size_t(k)].teacher_kl;
+      if (k <= i || std::size_t(i) >= kl.size()) std::cout << std::setw(7) << "";
+      else std::cout << std::setw(7) << std::fixed << std::setprecision(2) << kl[std::size_t(i)];
+    }
+    std::cout << "\n";
+  }
 }
 
 std::vector<std::string> task_names(const Suite& suite) {
@@ -385,7 +401,7 @@ int main(int argc, char** argv) {
     for (const StageRecord& s : report.stages) wall += s.wall_time_s;
     std::cout << "final average " << std::fixed << std::setprecision(1)
               << 100 * report.success.stage_average(int(report.task_names.size()) - 1) << "%, wall time " << wall
-              << " s\nreport and pictures: " << out << "/{report.json, success_matrix.svg, stage_average.svg, learning_curves.svg"
+              << " s\nreport and pictures: " << out << "/{report.json, success_matrix.svg, stage_average.svg, learning_curves.svg, retention.svg"
               << (offline ? ", offline_stages.json" : "") << "}\n";
   } catch (const std::exception& e) {
     std::cerr << "error: " << e.what() << "\n";

@@ -7,6 +7,7 @@
 #include "cider/eval/report.hpp"
 #include "cider/tools/svg.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <sstream>
@@ -65,13 +66,53 @@ inline std::string learning_curves_svg(const RunReport& r) {
   return svg::arrange(panels, 3, r.name() + ": learning curves against single-task references");
 }
 
-// Writes dir/report.json and its pictures dir/success_matrix.svg, dir/stage_average.svg and
-// dir/learning_curves.svg (each atomically); creates dir if needed.
+// Each task's retention: its success after the stage that learned it and after every later one
+// (left), and, for methods that distil from a frozen teacher, the drift on its archive at the end of
+// every later stage, KL(policy || teacher) in nats (right).
+inline std::string retention_svg(const RunReport& r) {
+  const int done = r.success.completed_stages();
+  std::vector<svg::Series> success, drift;
+  double kl_max = 0;
+  for (int i = 0; i < done; ++i) {
+    svg::Series s{r.task_names[std::size_t(i)], {}, {}, {}, i, false};
+    svg::Series d = s;
+    for (int k = i; k < done; ++k) {
+      s.x.push_back(k + 1);
+      s.y.push_back(r.success.mean(i, k));
+      const std::vector<double>& kl = r.stages[std::size_t(k)].teacher_kl;
+      if (k > i && std::size_t(i) < kl.size()) {
+        d.x.push_back(k + 1);
+        d.y.push_back(kl[std::size_t(i)]);
+        if (std::isfinite(kl[std::size_t(i)])) kl_max = std::max(kl_max, kl[std::size_t(i)]);
+      }
+    }
+    success.push_back(s);
+    if (!d.x.empty()) drift.push_back(d);
+  }
+  svg::ChartOptions o;
+  o.title = "Success after each stage";
+  o.x_label = "After stage";
+  o.integer_x = true;
+  o.legend_below = true;
+  o.width = 520;
+  const std::string left = svg::line_chart(success, o);
+  const std::string title = r.name() + ": what each task keeps";
+  if (drift.empty()) return svg::arrange({left}, 1, title);
+  o.title = "Drift on each task archive";
+  o.y_label = "KL(policy || teacher), nats";
+  o.y_percent = false;
+  o.y_max = kl_max > 0 ? std::ceil(kl_max * 10 * 1.05) / 10 : 1;
+  return svg::side_by_side({left, svg::line_chart(drift, o)}, title);
+}
+
+// Writes dir/report.json and its pictures dir/success_matrix.svg, dir/stage_average.svg,
+// dir/learning_curves.svg and dir/retention.svg (each atomically); creates dir if needed.
 inline void write_report(const RunReport& r, const std::filesystem::path& dir) {
   std::filesystem::create_directories(dir);
   svg::write_svg_file(dir / "success_matrix.svg", success_matrix_svg(r));
   svg::write_svg_file(dir / "stage_average.svg", stage_average_svg(r));
   svg::write_svg_file(dir / "learning_curves.svg", learning_curves_svg(r));
+  svg::write_svg_file(dir / "retention.svg", retention_svg(r));
   write_report_json(r, dir);
 }
 

@@ -112,6 +112,8 @@ struct ChartOptions {
   double width = 680, height = 420;  // minimum size; grows to fit the legend
   bool integer_x = false;            // ticks at the integer x values only (e.g. stages 1..T)
   bool legend_below = false;         // legend in rows under the plot instead of at the right
+  double y_max = 1;                  // the y axis runs from 0 to y_max ...
+  bool y_percent = true;             // ... labelled in percent of 1, or with the values themselves
 };
 
 // Bars of one series (e.g. a method) over the chart's groups (e.g. tasks): mean and std rates.
@@ -358,14 +360,15 @@ inline std::string marker(std::size_t index, double x, double y, const std::stri
 // Plot area of a success chart; y(rate) is the canvas y of a rate (clamped to [0, 1]).
 struct Frame {
   double left, top, width, height;
-  double y(double rate) const { return top + height * (1 - std::clamp(rate, 0.0, 1.0)); }
+  double y_max = 1;  // the value at the top of the frame
+  double y(double v) const { return top + height * (1 - std::clamp(v / y_max, 0.0, 1.0)); }
 };
 
-inline void draw_y_axis(Canvas& c, const Frame& f, const std::string& y_label) {
+inline void draw_y_axis(Canvas& c, const Frame& f, const std::string& y_label, bool percent = true) {
   for (int p = 0; p <= 100; p += 20) {
-    const double y = f.y(p / 100.0);
+    const double y = f.y(f.y_max * p / 100.0);
     c.line(f.left, y, f.left + f.width, y, p == 0 ? "#333333" : "#e0e0e0", 1);
-    c.text(f.left - 8, y + 4, std::to_string(p) + "%", 12, "end");
+    c.text(f.left - 8, y + 4, percent ? std::to_string(p) + "%" : num(f.y_max * p / 100.0), 12, "end");
   }
   c.line(f.left, f.top, f.left, f.top + f.height, "#333333", 1);
   c.text(18, f.top + f.height / 2, y_label, 13, "middle", "", -90);
@@ -421,9 +424,9 @@ inline std::string line_chart(const std::vector<Series>& series, const ChartOpti
   const double height = std::max(options.height, 44 + 58 + legend_h + (options.legend_below ? 160 : double(entries.size()) * 20 + 16));
   Canvas c(width, height);
   c.title(options.title);
-  const Frame f{64, 44, plot_w, height - 44 - 58 - legend_h};
+  const Frame f{64, 44, plot_w, height - 44 - 58 - legend_h, options.y_max};
   const auto X = [&](double x) { return f.left + f.width * (x - x_lo) / (x_hi - x_lo); };
-  draw_y_axis(c, f, options.y_label);
+  draw_y_axis(c, f, options.y_label, options.y_percent);
   for (double t : ticks) {
     c.line(X(t), f.top + f.height, X(t), f.top + f.height + 5, "#333333");
     c.text(X(t), f.top + f.height + 19, options.integer_x ? num(t) : si_label(t), 12, "middle");

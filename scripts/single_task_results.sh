@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
-# The single-task table of docs/results.md ("Single-task learning that holds"): single-task RLPD
+# The single-task table of docs/journal/2026-12-17-1d53c84-single-task-bc.md: single-task RLPD
 # from scratch on each Bullet task (`--method experts`, quick preset, perception observations, the
 # scripted operator in the loop), 30k env steps, no early stop and no hand-over of the best
 # evaluation, so each run shows whether a policy that has learned its task keeps it. Runs JOBS
-# (default 2) runs at a time and prints the table (scripts/single_task_table.py).
+# (default 2) runs at a time and prints the table (scripts/tables/single_task_table.py).
 # Usage: scripts/single_task_results.sh [build dir] [output dir]
 # The rows made with a patched scratch build (observation variants, the orientation clamp, the
 # torque limit) are not rerun here: their patches are in docs/data/single-task/patches/.
@@ -25,4 +25,4 @@ for s in 1 2 3; do
   jobs+=("tray-expbc-s$s --seed $s --order 5 --config bc1.json")                 # the chip tray alone
 done
 printf '%s\n' "${jobs[@]}" | xargs -P "${JOBS:-2}" -I{} bash -c 'set -- {}; [ -f "$1/report.json" ] || "'"$bin"'" run --method experts --suite bullet --preset quick --out "$1" ${*:2} > "$1.log" 2>&1'
-python3 "$here/single_task_table.py" .
+python3 "$here/tables/single_task_table.py" .

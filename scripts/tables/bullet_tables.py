@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
-"""Markdown tables for docs/results.md from the reports written by scripts/bullet_results.sh.
+"""Markdown tables for docs/journal/2026-12-12-39b35a0-bullet-quick-preset.md from the reports written by
+scripts/bullet_results.sh.
 
-Usage: scripts/bullet_tables.py [runs directory]   (default runs/bullet)
+Usage: scripts/tables/bullet_tables.py [runs directory]   (default runs/bullet)
 
 Prints: stage averages A_k per method (mean +- std over seeds, or over evaluation sets for a single
 run), the success matrix of each method's first seed, per-stage effort (env steps, interventions,

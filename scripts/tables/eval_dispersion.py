@@ -43,7 +43,7 @@ def p_value(evals, rng, trials=2000):
 
 
 def main():
-    base = sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.path.dirname(__file__), '..', 'docs', 'data')
+    base = sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.path.dirname(__file__), '..', '..', 'docs', 'data')
     prefixes = sys.argv[2:] or PREFIXES
     rng = random.Random(1)
     groups = {}  # (kind, prefix) -> [(dispersion, p-value, observed, expected)]

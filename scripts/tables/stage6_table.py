@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""The chip-tray stage table of docs/results.md ("The chip-tray stage from one state") from the kept reports.
+"""The chip-tray stage table of docs/journal/2026-12-20-79a563b-best-evaluation-stage6.md ("The chip-tray stage from
+one state") from the kept reports.
 
 Usage: stage6_table.py [docs/data]
 Every row is the sixth stage of a CIDER run on the paper preset (no early stop, the best
@@ -12,7 +13,7 @@ teacher on the earlier archives and the final average.
 """
 import os, statistics as st, sys
 from curve_stats import holds, whole_run
-B = sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.path.dirname(__file__), '..', 'docs', 'data')
+B = sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.path.dirname(__file__), '..', '..', 'docs', 'data')
 VARIANTS = [('none (the run itself)', 'paper-best', 'best.json'),
             ('`entropy_backup: false` in stage 6', 'stage6-noent', 'best_noent.json'),
             ('operator hands back within 30 mm', 'stage6-op', 'best_op.json'),

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The policy-averaging table of docs/results.md from the kept reports.
+"""The policy-averaging table of docs/journal/2026-12-18-19361b3-no-early-stop-polyak.md from the kept reports.
 
 Usage: policy_average_table.py [docs/data]
 Per run: the chip tray's stage (the only stage of a single-task run, the sixth of a CIDER run):
@@ -7,7 +7,7 @@ its S after the run (%), the first evaluation at >= 90%, the lowest evaluation a
 later evaluations fell below 80%, and the run's final average.
 """
 import json, os, sys
-B = sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.path.dirname(__file__), '..', 'docs', 'data')
+B = sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.path.dirname(__file__), '..', '..', 'docs', 'data')
 def row(name, d, stage):
     r = json.load(open(os.path.join(B, 'bullet-paper', d, 'report.json')))
     curve = r['stages'][stage]['learning_curve']

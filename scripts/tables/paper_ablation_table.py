@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""The paper-preset ablations of docs/results.md ("The ablations with the paper preset"), from the kept reports.
+"""The paper-preset ablations of docs/results.md and docs/journal/2026-12-21-da3a834-paper-preset-ablations.md,
+from the kept reports.
 
 Usage: paper_ablation_table.py [docs/data]
 Each ablation runs on a prefix of the paper's order (or on another order) from
@@ -15,7 +16,7 @@ stage 1).
 import os, statistics as st, sys
 import curve_stats
 from curve_stats import holds
-B = sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.path.dirname(__file__), '..', 'docs', 'data')
+B = sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.path.dirname(__file__), '..', '..', 'docs', 'data')
 short = {'socket_insertion': 'socket', 'toothbrush_hanging': 'toothbrush', 'phone_box_closing': 'phone box',
          'connector_plugging': 'connector', 'safety_hook_coupling': 'safety hook', 'chip_tray_placement': 'chip tray'}
 SEEDS = range(1, 4)  # the ablations' seeds; the baselines are read on the same seeds

@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """The critics against the policy along its own episodes, per task, for run directories that keep
-their learner (docs/results.md, "Why Finetune + Replay loses two tasks").
+their learner (docs/journal/2026-12-21-8c9a210-paper-preset-claim-and-baselines.md, "Why Finetune + Replay
+loses two tasks").
 
 Usage: critic_table.py INSPECT_BIN RUN[,LEARNER[,TASKS]]...
 For every task of every run: cider_inspect_policy --run RUN --stage K --learner LEARNER over 20

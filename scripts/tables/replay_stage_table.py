@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
-"""The table of docs/results.md "The encoder is not where Replay forgets, and the critics do not pull
-it away" from the kept reports.
+"""The table of docs/journal/2026-12-21-8c9a210-paper-preset-claim-and-baselines.md "The encoder is not where
+Replay forgets, and the critics do not pull it away" from the kept reports.
 
 Usage: replay_stage_table.py [docs/data]
 Every row but the whole run's is one stage of Finetune + Replay (paper preset) resumed from the
@@ -16,7 +16,7 @@ stage (%), beside what it was before the stage.
 import os, statistics as st, sys
 from curve_stats import report
 
-B = sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.path.dirname(__file__), '..', 'docs', 'data')
+B = sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.path.dirname(__file__), '..', '..', 'docs', 'data')
 SHORT = ['socket', 'toothbrush', 'phone box', 'connector', 'safety hook', 'chip tray']
 VARIANTS = [('the run itself', 'paper-noent-replay-s%d'),
             ('resumed, as is', 'replay-stage%d-ctl-s%d'),

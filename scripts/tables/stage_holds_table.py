@@ -8,7 +8,7 @@ after its stage (5 x 20 episodes). Last columns: the six stages together, and th
 """
 import os, sys
 from curve_stats import holds, whole_run
-B = sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.path.dirname(__file__), '..', 'docs', 'data')
+B = sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.path.dirname(__file__), '..', '..', 'docs', 'data')
 RUNS = [('no early stop', 'paper-nostop', 'nostop.json'),
         ('best evaluation handed over', 'paper-best', 'best.json'),
         ('the same, no entropy term in the backup', 'paper-noent', 'best_noent.json'),

@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
-"""The table of docs/results.md, "The paper's claim with the paper's settings", from the kept reports.
+"""The whole-run tables of docs/results.md and of the paper-preset pages of docs/journal/ (from
+docs/journal/2026-12-17-7b3e924-paper-preset.md on), from the kept reports.
 
 Usage: bullet_paper_table.py [docs/data] [--match TEXT]
---match keeps the rows whose name matches the regular expression TEXT (the top section of
-docs/results.md: "as now|before the ninth").
+--match keeps the rows whose name matches the regular expression TEXT (the first table of
+docs/journal/2026-12-21-8c9a210-paper-preset-claim-and-baselines.md: "as now|before the ninth").
 Per run: S after the last stage per task (%), A_5, the final average A_6 and the worst task;
 per row with several seeds, their means (the final average with its standard deviation).
 """
@@ -12,7 +13,7 @@ args = sys.argv[1:]
 match = ''
 if '--match' in args:
     i = args.index('--match'); match = args[i + 1]; del args[i:i + 2]
-B = args[0] if args else os.path.join(os.path.dirname(__file__), '..', 'docs', 'data')
+B = args[0] if args else os.path.join(os.path.dirname(__file__), '..', '..', 'docs', 'data')
 tasks = ['socket', 'toothbrush', 'phone box', 'connector', 'safety hook', 'chip tray']
 def load(d):
     f = os.path.join(B, d, 'report.json')

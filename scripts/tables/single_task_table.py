@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The single-task table of docs/results.md from run directories <variant>-s<seed>/report.json.
+"""The single-task tables of docs/results.md and docs/journal/ from run directories <variant>-s<seed>/report.json.
 
 Usage: single_task_table.py DIR [--from-criterion] [--late STEPS] [--seeds 1,2,...] [--every STEPS[:OFFSET]] [label=prefix ...]
 (default variants: the ones single_task_results.sh runs)

@@ -93,6 +93,13 @@ if(CIDER_FLEET)
   endif()
 endif()
 
+# Live metrics as TensorBoard event files and JSON lines: its own static library, cider::metrics
+# (metrics/CMakeLists.txt), which needs Debian's protobuf. The core (cider::cider) does not.
+option(CIDER_METRICS "Build cider::metrics (needs Debian's libprotobuf-dev and protobuf-compiler)" ON)
+if(CIDER_METRICS)
+  add_subdirectory(metrics)
+endif()
+
 if(CIDER_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

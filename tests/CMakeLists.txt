@@ -35,6 +35,11 @@ if(TARGET cider::fleet)
   add_subdirectory(fleet)
 endif()
 
+# cider::metrics (TensorBoard event files and JSON lines), when protobuf was found.
+if(TARGET cider::metrics)
+  add_subdirectory(metrics)
+endif()
+
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/consumer/CMakeLists.txt)
   add_subdirectory(consumer)
 endif()

@@ -5,6 +5,16 @@ if(TARGET cider_bullet_tasks)
   target_link_libraries(cider_continual PRIVATE cider_bullet_tasks)
   target_compile_definitions(cider_continual PRIVATE CIDER_HAVE_BULLET)
 endif()
+if(TARGET cider::metrics)  # --tensorboard DIR: live metrics as TensorBoard event files and JSON lines
+  target_link_libraries(cider_continual PRIVATE cider::metrics)
+  target_compile_definitions(cider_continual PRIVATE CIDER_HAVE_METRICS)
+  if(CIDER_BUILD_TESTS)  # killed and re-run until done: readable after every kill, the uninterrupted run's values at the end
+    add_test(NAME cider_continual_metrics_kill_resume
+             COMMAND bash ${PROJECT_SOURCE_DIR}/tests/metrics/driver_kill_resume.sh $<TARGET_FILE:cider_continual>
+                     ${CMAKE_CURRENT_BINARY_DIR}/test-metrics-kill-resume)
+    set_tests_properties(cider_continual_metrics_kill_resume PROPERTIES TIMEOUT 300 LABELS metrics)
+  endif()
+endif()
 if(TARGET cider::fleet)  # --actors N: episodes from actor processes over ZeroMQ
   target_link_libraries(cider_continual PRIVATE cider::fleet)
   target_include_directories(cider_continual PRIVATE ${PROJECT_SOURCE_DIR}/examples/fleet)

@@ -13,7 +13,8 @@
 // Bullet suites a BC term, and per preset the distillation ratio, the early stop and the critic's
 // entropy term); --preset quick shrinks networks and budgets for short runs, --config FILE
 // overrides any field (JSON, see --print-config). Progress
-// goes to stderr; after every stage of an online method the learner, archives and progress are
+// goes to stderr (and with --tensorboard DIR, when built with cider::metrics, to a TensorBoard
+// event file and metrics.jsonl under DIR/<label or method>-s<seed>); after every stage of an online method the learner, archives and progress are
 // saved under --out, and re-running the same command resumes after the last completed stage
 // (offline runs start over). With --actors N (online methods) every stage's episodes come from N
 // actor processes (this binary again) over ZeroMQ on loopback, while this process stores them,
@@ -27,6 +28,9 @@
 
 #ifdef CIDER_HAVE_FLEET
 #include "actor_process.hpp"
+#endif
+#ifdef CIDER_HAVE_METRICS
+#include "cider_metrics/metrics_sink.hpp"
 #endif
 
 #include <CLI/CLI.hpp>
@@ -212,15 +216,18 @@ int run_stage_actor(const Suite& suite, const ContinualConfig& cfg, const Acting
 #endif
 
 // An online method's run, resumed after the last completed stage saved under `out`.
+// `metrics` (null: none) receives the progress beside stderr (--tensorboard).
 RunReport run_online(const std::string& method, const Suite& suite, const ContinualConfig& cfg, const BaselineOptions& o,
-                     const json& config, std::uint64_t seed, const std::string& out, const ActingOptions& acting) {
+                     const json& config, std::uint64_t seed, const std::string& out, const ActingOptions& acting,
+                     ProgressSink* metrics) {
   ContinualMethod<float> parts = InteractiveDistillation<float>::method_from_config(cfg);
   if (method == "ewc") {
     EwcConfig ec;
     ec.fisher = o.ewc.fisher;
     parts.regulariser = std::make_shared<EwcRegulariser<float>>(std::make_shared<EwcPenalty<float>>(o.ewc.lambda), ec);
   }
-  StreamProgress progress(std::cerr);
+  StreamProgress stream(std::cerr);
+  ProgressTee progress({&stream, metrics});
   InteractiveDistillation<float> runner(suite.tasks(), parts, cfg, seed, out, &progress);
   if (method == "experts") {
     runner.set_hooks(expert_snapshot_hooks(std::make_shared<std::vector<PolicySnapshot<float>>>()));
@@ -237,7 +244,8 @@ RunReport run_online(const std::string& method, const Suite& suite, const Contin
 // An offline method's run on the data of the experts run in `data`; also writes offline_stages.json
 // and each stage's policy to out/policies/<kk>.
 RunReport run_offline_method(const std::string& method, const Suite& suite, const ContinualConfig& cfg, const BaselineOptions& o,
-                             const json& config, std::uint64_t seed, const std::string& out, const std::string& data) {
+                             const json& config, std::uint64_t seed, const std::string& out, const std::string& data,
+                             ProgressSink* metrics) {
   if (data.empty())
     throw std::invalid_argument("--method " + method + " learns from recorded data: give --data, the --out directory of a " +
                                 "`cider_continual run --method experts` with the same --suite, --tasks, --order and --seed");
@@ -245,7 +253,8 @@ RunReport run_offline_method(const std::string& method, const Suite& suite, cons
     throw std::invalid_argument("--out must differ from --data (the experts run's report would be overwritten)");
   check_expert_run(data, config, seed, method == "discorl");
   const ExpertRunData<float> d = load_expert_run<float>(data, task_names(suite), method == "discorl");
-  StreamProgress progress(std::cerr);
+  StreamProgress stream(std::cerr);
+  ProgressTee progress({&stream, metrics});
   const std::vector<OfflineStageResult> stages = run_offline(method, suite.tasks(), cfg, o, d, seed, &progress, std::filesystem::path(out) / "policies");
   std::filesystem::create_directories(out);
   write_json_file(std::filesystem::path(out) / "offline_stages.json", offline_stages_json(stages));
@@ -291,6 +300,12 @@ int main(int argc, char** argv) {
   std::string label;
   run->add_option("--label", label, "how summaries and pictures name this run (default: the method), e.g. for an ablation");
   run->add_option("--out", out, "run directory (default runs/<method>-<suite>-s<seed>)");
+  std::string tensorboard;
+#ifdef CIDER_HAVE_METRICS
+  run->add_option("--tensorboard", tensorboard,
+                  "also write live metrics to DIR/<label or method>-s<seed>/: a TensorBoard event file and metrics.jsonl "
+                  "(tags in docs/user-guide.md); a resumed run continues them");
+#endif
   int threads = 1;
   run->add_option("--threads", threads,
                   "the learner's threads (0: one per core); the results are the same bits on every count, only the wall time "
@@ -392,8 +407,16 @@ int main(int argc, char** argv) {
     if (offline) config["data"] = data;
     if (out.empty()) out = "runs/" + method + "-" + suite_name + "-s" + std::to_string(seed);
 
-    RunReport report = offline ? run_offline_method(method, suite, cfg, baselines, config, seed, out, data)
-                               : run_online(method, suite, cfg, baselines, config, seed, out, acting);
+    std::unique_ptr<ProgressSink> metrics_sink;
+#ifdef CIDER_HAVE_METRICS
+    if (!tensorboard.empty()) {
+      auto sink = std::make_unique<metrics::MetricsSink>(metrics::run_folder(tensorboard, label.empty() ? method : label, seed));
+      std::cerr << "metrics: " << sink->folder().string() << "\n";
+      metrics_sink = std::move(sink);
+    }
+#endif
+    RunReport report = offline ? run_offline_method(method, suite, cfg, baselines, config, seed, out, data, metrics_sink.get())
+                               : run_online(method, suite, cfg, baselines, config, seed, out, acting, metrics_sink.get());
     report.label = label;
     write_report(report, out);
     print_matrix(report);

@@ -123,6 +123,7 @@ class InteractiveDistillation {
   // Runs (or resumes) every stage; returns one result per stage.
   const std::vector<StageResult>& run() {
     resume_if_possible();
+    if (progress_) progress_->run_started(results_.size());
     for (std::size_t k = results_.size(); k < tasks_.size(); ++k) run_stage(k);
     return results_;
   }
@@ -235,7 +236,10 @@ class InteractiveDistillation {
     for (std::size_t i = 0; i <= k; ++i) result.eval_sets.push_back(evaluate_task(i));
     result.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     results_.push_back(std::move(result));
-    if (progress_) log_stage(k);
+    if (progress_) {
+      log_stage(k);
+      progress_->stage(stage_progress(k));
+    }
     save_progress();
   }
 
@@ -268,6 +272,25 @@ class InteractiveDistillation {
       for (std::size_t i = 0; i < r.teacher_kl.size(); ++i) line += " " + tasks_[i].name + "=" + StreamProgress::format(r.teacher_kl[i]);
     }
     progress_->note("", line);
+  }
+
+  ProgressStage stage_progress(std::size_t k) const {
+    const StageResult& r = results_[k];
+    ProgressStage p;
+    p.stage = k;
+    p.stages = tasks_.size();
+    p.task = r.task;
+    for (std::size_t i = 0; i < r.eval_sets.size(); ++i) p.success.push_back({tasks_[i].name, mean_of(r.eval_sets[i])});
+    for (std::size_t i = 0; i < r.teacher_kl.size(); ++i) p.drift.push_back({tasks_[i].name, r.teacher_kl[i]});
+    p.metrics = {{"env_steps", double(r.training.env_steps)},
+                 {"learner_steps", double(r.training.learner_steps)},
+                 {"episodes", double(r.training.episodes)},
+                 {"interventions", double(r.training.interventions)},
+                 {"solved", r.training.solved ? 1.0 : 0.0},
+                 {"distill_updates", double(r.distill_updates)}};
+    p.wall_seconds = r.wall_seconds;
+    for (std::size_t i = 0; i <= k; ++i) p.run_wall_seconds += results_[i].wall_seconds;
+    return p;
   }
 
   json progress_json() const {

@@ -459,6 +459,7 @@ class OnlineTrainer {
     if (!state_.curve.empty()) p.metrics.push_back({"eval", state_.curve.back().success});
     p.metrics.insert(p.metrics.end(), {{"Q", state_.last_stats.q_mean},
                                        {"critic", state_.last_stats.critic_loss},
+                                       {"actor", state_.last_stats.actor_loss},
                                        {"alpha", state_.last_stats.temperature},
                                        {"H", state_.last_stats.entropy},
                                        {"y", state_.last_stats.target_mean},

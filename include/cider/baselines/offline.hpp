@@ -68,6 +68,7 @@ class OfflineSequence {
 
   // Runs every remaining stage; returns one result per stage.
   const std::vector<OfflineStageResult>& run() {
+    if (progress_) progress_->run_started(results_.size());
     for (std::size_t k = results_.size(); k < tasks_.size(); ++k) {
       const auto start = std::chrono::steady_clock::now();
       OfflineStageResult r;
@@ -77,8 +78,11 @@ class OfflineSequence {
       for (std::size_t i = 0; i <= k; ++i) r.eval_sets.push_back(evaluate_task(i));
       if (!run_.policy_dir.empty()) save_policy_snapshot(snapshot_policy(policy()), stage_snapshot_dir(run_.policy_dir, k));
       r.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-      if (progress_) log_stage(r);
       results_.push_back(std::move(r));
+      if (progress_) {
+        log_stage(results_.back());
+        progress_->stage(stage_progress(k));
+      }
     }
     return results_;
   }
@@ -173,6 +177,22 @@ class OfflineSequence {
                        StreamProgress::format(r.wall_seconds) + " s; success on seen tasks:";
     for (std::size_t i = 0; i < r.eval_sets.size(); ++i) line += " " + tasks_[i].name + "=" + StreamProgress::format(mean_of(r.eval_sets[i]));
     progress_->note("", line);
+  }
+
+  ProgressStage stage_progress(std::size_t k) const {
+    const OfflineStageResult& r = results_[k];
+    ProgressStage p;
+    p.stage = k;
+    p.stages = tasks_.size();
+    p.task = r.task;
+    for (std::size_t i = 0; i < r.eval_sets.size(); ++i) p.success.push_back({tasks_[i].name, mean_of(r.eval_sets[i])});
+    p.metrics = {{"gradient_steps", double(r.gradient_steps)},
+                 {"training_transitions", double(r.training_transitions)},
+                 {"last_loss", r.last_loss}};
+    for (const auto& [name, value] : r.metrics) p.metrics.push_back({name, value});  // DisCoRL: kl/<task>
+    p.wall_seconds = r.wall_seconds;
+    for (std::size_t i = 0; i <= k; ++i) p.run_wall_seconds += results_[i].wall_seconds;
+    return p;
   }
 
   std::string method_;

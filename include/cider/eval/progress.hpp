@@ -1,14 +1,20 @@
 #pragma once
 // Where a training loop's progress goes. The loops (OnlineTrainer, InteractiveDistillation, the
 // offline baselines) report values, not text: periodic points with named metrics, and one-line
-// notes (a stage begins or ends, a run resumes). A ProgressSink decides what to do with them:
-// print them, plot them, send them to a lab's dashboard. Loops take a ProgressSink* and stay
-// silent without one (the default); StreamProgress prints the lines cider_continual shows.
+// notes (a stage begins or ends, a run resumes); the continual loops also say where a run starts
+// (run_started: how many stages a resume restored) and hand over each finished stage's numbers
+// (stage: the success matrix's new column, the drift on earlier tasks). A ProgressSink decides
+// what to do with them: print them, plot them, send them to a lab's dashboard, write them as
+// TensorBoard event files (cider::metrics, metrics/). Loops take a ProgressSink* and stay silent
+// without one (the default); StreamProgress prints the lines cider_continual shows, ProgressTee
+// hands everything to several sinks.
 
 #include <cmath>
+#include <cstddef>
 #include <cstdio>
 #include <ostream>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace cider {
@@ -30,11 +36,55 @@ struct ProgressPoint {
   double remaining_seconds = 0;  // an estimate; 0 when unknown
 };
 
+// A finished stage of a continual loop (InteractiveDistillation, the offline sequences).
+struct ProgressStage {
+  std::size_t stage = 0;   // 0-based
+  std::size_t stages = 0;  // in the run
+  std::string task;
+  std::vector<ProgressMetric> success;  // per seen task 0..stage, named by the task: S[i][stage] (mean over the sets)
+  std::vector<ProgressMetric> drift;    // per earlier task, named by the task: the stage's KL(policy || teacher)
+                                        // on its archive after training (empty without distillation)
+  std::vector<ProgressMetric> metrics;  // the stage's counters: env_steps, learner_steps, solved, ...
+  double wall_seconds = 0;      // of this stage
+  double run_wall_seconds = 0;  // of stages 0..stage
+};
+
 class ProgressSink {
  public:
   virtual ~ProgressSink() = default;
   virtual void point(const ProgressPoint& p) = 0;
   virtual void note(const std::string& source, const std::string& text) = 0;
+  // A continual loop's run() starts, `completed_stages` finished stages restored by a resume (0: a
+  // run from its first stage). Called before anything else of that run.
+  virtual void run_started(std::size_t completed_stages) { (void)completed_stages; }
+  // A stage finished: called after its note, before the loop saves the run's progress (so a sink
+  // may have seen a stage that a resume then runs again).
+  virtual void stage(const ProgressStage& s) { (void)s; }
+};
+
+// Hands every call to each of several sinks, in order (null entries are skipped).
+class ProgressTee : public ProgressSink {
+ public:
+  explicit ProgressTee(std::vector<ProgressSink*> sinks) : sinks_(std::move(sinks)) {}
+  void point(const ProgressPoint& p) override {
+    for (ProgressSink* s : sinks_)
+      if (s) s->point(p);
+  }
+  void note(const std::string& source, const std::string& text) override {
+    for (ProgressSink* s : sinks_)
+      if (s) s->note(source, text);
+  }
+  void run_started(std::size_t completed_stages) override {
+    for (ProgressSink* s : sinks_)
+      if (s) s->run_started(completed_stages);
+  }
+  void stage(const ProgressStage& st) override {
+    for (ProgressSink* s : sinks_)
+      if (s) s->stage(st);
+  }
+
+ private:
+  std::vector<ProgressSink*> sinks_;
 };
 
 // Prints every point as one line:

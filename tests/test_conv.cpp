@@ -2,10 +2,7 @@
 // in double, batch independence, shape errors, and no heap allocation after warm-up (Eigen's own
 // allocations trapped with EIGEN_RUNTIME_NO_MALLOC, everything else by counting operator new, as
 // in test_no_alloc.cpp).
-#include <stdexcept>
-#define EIGEN_RUNTIME_NO_MALLOC
-#define eigen_assert(x) \
-  if (!(x)) throw std::runtime_error("Eigen assertion: " #x)
+#include "alloc_counter.hpp"
 
 #include <doctest/doctest.h>
 
@@ -13,32 +10,9 @@
 #include "cider/autodiff/grad_check.hpp"
 #include "cider/nn/linear.hpp"
 
-#include <atomic>
-#include <cstdlib>
-#include <new>
 #include <random>
 
 #include "test_util.hpp"
-
-namespace {
-std::atomic<long> g_allocations{0};
-}
-void* operator new(std::size_t n) {
-  ++g_allocations;
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-// GCC 12 sees the malloc inside operator new and the free inside operator delete once both are
-// inlined into std::allocator, and warns of a mismatch that is not one.
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-#endif
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic pop
-#endif
 
 using namespace cider;
 using M = Matrix<double>;
@@ -189,21 +163,6 @@ std::string invalid_argument_message(F&& f) {
     return e.what();
   }
   return "";
-}
-
-// Counts operator-new calls and forbids Eigen heap allocation while `body` runs.
-template <class Body>
-long allocations_during(Body&& body) {
-  const long before = g_allocations.load();
-  Eigen::internal::set_is_malloc_allowed(false);
-  try {
-    body();
-  } catch (...) {
-    Eigen::internal::set_is_malloc_allowed(true);
-    throw;
-  }
-  Eigen::internal::set_is_malloc_allowed(true);
-  return g_allocations.load() - before;
 }
 
 }  // namespace

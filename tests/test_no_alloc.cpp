@@ -1,9 +1,6 @@
 // After warm-up, a fixed-shape update and a batch-1 act() make no heap allocation: Eigen's own
 // allocations are trapped with EIGEN_RUNTIME_NO_MALLOC, everything else by counting operator new.
-#include <stdexcept>
-#define EIGEN_RUNTIME_NO_MALLOC
-#define eigen_assert(x) \
-  if (!(x)) throw std::runtime_error("Eigen assertion: " #x)
+#include "alloc_counter.hpp"
 
 #include <doctest/doctest.h>
 
@@ -14,39 +11,10 @@
 #include "cider/optim/adam.hpp"
 #include "cider/routing/gradient_router.hpp"
 
-#include <atomic>
-#include <cstdlib>
-#include <new>
-
-namespace {
-std::atomic<long> g_allocations{0};
-}
-void* operator new(std::size_t n) {
-  ++g_allocations;
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-
 using namespace cider;
 using Mf = Matrix<float>;
 
 namespace {
-// Counts operator-new calls and forbids Eigen heap allocation while `body` runs.
-template <class Body>
-long allocations_during(Body&& body) {
-  const long before = g_allocations.load();
-  Eigen::internal::set_is_malloc_allowed(false);
-  try {
-    body();
-  } catch (...) {
-    Eigen::internal::set_is_malloc_allowed(true);
-    throw;
-  }
-  Eigen::internal::set_is_malloc_allowed(true);
-  return g_allocations.load() - before;
-}
 
 struct Agent {
   ParamStore<float> store;

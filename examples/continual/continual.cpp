@@ -112,7 +112,7 @@ void print_matrix(const RunReport& r) {
             << std::setw(24) << "task \\ after stage";
   for (int k = 0; k < n; ++k) std::cout << std::setw(7) << k + 1;
   std::cout << "\n";
-  for (int i = 0; i < n; ++i) {
+  for (int i = 0; i + 1 < n; ++i) {  // the last task has no later stage
     std::cout << std::setw(24) << r.task_names[std::size_t(i)].substr(0, 23);
     for (int k = 0; k < n && k < int(r.stages.size()); ++k) {
       const std::vector<double>& kl = r.stages[std::size_t(k)].teacher_kl;

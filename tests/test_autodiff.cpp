@@ -6,6 +6,7 @@
 #include <random>
 #include <tuple>
 
+#include "expect_jacobian.hpp"
 #include "test_util.hpp"
 
 using namespace cider;
@@ -13,19 +14,8 @@ using M = Matrix<double>;
 using V = Var<double>;
 using Vars = std::vector<V>;
 
-namespace {
-
+using test::expect_jacobian;
 using test::random_matrix;
-
-template <class Build>
-void expect_jacobian(Build&& build, const std::vector<M>& inputs) {
-  const GradCheckResult r = check_jacobian(build, inputs);
-  INFO(r.worst);
-  CHECK(r.ok);
-  CHECK(r.max_abs_error < 1e-6);
-}
-
-}  // namespace
 
 TEST_CASE("jacobian: add, sub, mul, scale, add_scalar, negate") {
   const std::vector<M> in{random_matrix(3, 4, 1), random_matrix(3, 4, 2)};

@@ -12,6 +12,7 @@
 
 #include <random>
 
+#include "expect_jacobian.hpp"
 #include "test_util.hpp"
 
 using namespace cider;
@@ -19,18 +20,11 @@ using M = Matrix<double>;
 using Mf = Matrix<float>;
 using V = Var<double>;
 using Vars = std::vector<V>;
+using test::expect_jacobian;
 using test::random_matrix;
 using Index = Eigen::Index;
 
 namespace {
-
-template <class Build>
-void expect_jacobian(Build&& build, const std::vector<M>& inputs) {
-  const GradCheckResult r = check_jacobian(build, inputs);
-  INFO(r.worst);
-  CHECK(r.ok);
-  CHECK(r.max_abs_error < 1e-6);
-}
 
 // For outputs too large for a full Jacobian: the gradient of sum(R .* output) against central
 // differences along a few random directions of all inputs at once.

@@ -10,7 +10,6 @@
 
 #include <atomic>
 #include <cstring>
-#include <mutex>
 #include <random>
 #include <set>
 #include <thread>
@@ -115,7 +114,6 @@ TEST_CASE("Gemm<float> split across threads gives the bits of one thread") {
   Gemm<float> one, two, three;
   two.set_pool(&pool2);
   three.set_pool(&pool3);
-  std::mt19937 rng(7);
   int split = 0;
   using Map = Gemm<float>::Map;
   using ConstMap = Gemm<float>::ConstMap;
@@ -140,7 +138,6 @@ TEST_CASE("Gemm<float> split across threads gives the bits of one thread") {
         }
   // Every large product was split where the CPU has one of cider's kernels.
   if (Gemm<float>::kernel_for(256, 256, 256) != GemmKernel::eigen) CHECK(split >= 6 * 8);
-  (void)rng;
 }
 
 TEST_CASE("layer_norm_tanh on several threads gives the bits of one thread, forward and backward") {
@@ -214,7 +211,6 @@ TEST_CASE("a reverse-KL distillation update on the learner's threads gives the b
     Adam<float> adam(m.store, mask);
     Tape<float> tape;
     tape.set_pool(learner.pool());
-    std::mt19937 rng(9);
     for (int i = 0; i < 5; ++i) {
       const Mf states = Mf::Random(obs, batch), mu = Mf::Random(act, batch), ls = Mf::Constant(act, batch, -1.f);
       tape.reset(mask);

@@ -276,11 +276,7 @@ class InteractiveDistillation {
 
   ProgressStage stage_progress(std::size_t k) const {
     const StageResult& r = results_[k];
-    ProgressStage p;
-    p.stage = k;
-    p.stages = tasks_.size();
-    p.task = r.task;
-    for (std::size_t i = 0; i < r.eval_sets.size(); ++i) p.success.push_back({tasks_[i].name, mean_of(r.eval_sets[i])});
+    ProgressStage p = finished_stage(results_, k, tasks_);
     for (std::size_t i = 0; i < r.teacher_kl.size(); ++i) p.drift.push_back({tasks_[i].name, r.teacher_kl[i]});
     p.metrics = {{"env_steps", double(r.training.env_steps)},
                  {"learner_steps", double(r.training.learner_steps)},
@@ -288,8 +284,6 @@ class InteractiveDistillation {
                  {"interventions", double(r.training.interventions)},
                  {"solved", r.training.solved ? 1.0 : 0.0},
                  {"distill_updates", double(r.distill_updates)}};
-    p.wall_seconds = r.wall_seconds;
-    for (std::size_t i = 0; i <= k; ++i) p.run_wall_seconds += results_[i].wall_seconds;
     return p;
   }
 

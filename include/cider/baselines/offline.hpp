@@ -181,17 +181,11 @@ class OfflineSequence {
 
   ProgressStage stage_progress(std::size_t k) const {
     const OfflineStageResult& r = results_[k];
-    ProgressStage p;
-    p.stage = k;
-    p.stages = tasks_.size();
-    p.task = r.task;
-    for (std::size_t i = 0; i < r.eval_sets.size(); ++i) p.success.push_back({tasks_[i].name, mean_of(r.eval_sets[i])});
+    ProgressStage p = finished_stage(results_, k, tasks_);
     p.metrics = {{"gradient_steps", double(r.gradient_steps)},
                  {"training_transitions", double(r.training_transitions)},
                  {"last_loss", r.last_loss}};
     for (const auto& [name, value] : r.metrics) p.metrics.push_back({name, value});  // DisCoRL: kl/<task>
-    p.wall_seconds = r.wall_seconds;
-    for (std::size_t i = 0; i <= k; ++i) p.run_wall_seconds += results_[i].wall_seconds;
     return p;
   }
 

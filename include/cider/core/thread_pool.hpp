@@ -93,7 +93,7 @@ class ThreadPool {
 
   // ~50-100 us of plain loads. No pause instruction: in a virtual machine a loop of them can make
   // the hypervisor deschedule the waiting vCPU, which then starts the next part late (measured:
-  // a distillation update on 2 threads took 0.97x one thread's time with pause, 0.66x without).
+  // a distillation update on 2 threads took 1.01x one thread's time with pause, 0.66x without).
   static constexpr int kSpins = 1 << 17;
 
   int threads_;

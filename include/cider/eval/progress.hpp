@@ -9,6 +9,8 @@
 // without one (the default); StreamProgress prints the lines cider_continual shows, ProgressTee
 // hands everything to several sinks.
 
+#include "cider/eval/metrics.hpp"
+
 #include <cmath>
 #include <cstddef>
 #include <cstdio>
@@ -48,6 +50,21 @@ struct ProgressStage {
   double wall_seconds = 0;      // of this stage
   double run_wall_seconds = 0;  // of stages 0..stage
 };
+
+// The part of a ProgressStage every continual loop fills alike, from its results (each with task,
+// eval_sets: one vector of set successes per seen task, and wall_seconds) and its tasks (each with
+// a name): stage k's index, task, success column and wall times.
+template <class Results, class Tasks>
+ProgressStage finished_stage(const Results& results, std::size_t k, const Tasks& tasks) {
+  ProgressStage p;
+  p.stage = k;
+  p.stages = tasks.size();
+  p.task = results[k].task;
+  for (std::size_t i = 0; i < results[k].eval_sets.size(); ++i) p.success.push_back({tasks[i].name, mean_of(results[k].eval_sets[i])});
+  p.wall_seconds = results[k].wall_seconds;
+  for (std::size_t i = 0; i <= k; ++i) p.run_wall_seconds += results[i].wall_seconds;
+  return p;
+}
 
 class ProgressSink {
  public:

@@ -107,6 +107,17 @@ endif()
 if(CIDER_BUILD_EXAMPLES)
   add_subdirectory(examples)
 endif()
+# The Python module `cider` (python/): its own target, cider_python, on by default where pybind11
+# and Python are found. It builds on the example drivers' task suites, so it comes after them; the
+# core (cider::cider) never needs Python.
+option(CIDER_PYTHON "Build the Python module cider (needs Debian's pybind11-dev, python3-dev, python3-numpy)" ON)
+if(CIDER_PYTHON)
+  if(CIDER_BUILD_EXAMPLES)
+    add_subdirectory(python)
+  else()
+    message(STATUS "CIDER_PYTHON needs CIDER_BUILD_EXAMPLES (the module uses the drivers' task suites): not built")
+  endif()
+endif()
 if(CIDER_BUILD_BENCHMARKS)
   add_subdirectory(benchmarks)
 endif()

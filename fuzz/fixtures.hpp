@@ -4,8 +4,8 @@
 
 #include "cider/algo/actor_critic.hpp"
 #include "cider/data/archive_store.hpp"
-#include "cider/data/checkpoint.hpp"
-#include "cider/data/teacher_cache.hpp"
+#include "cider/data/model_checkpoint.hpp"
+#include "cider/algo/teacher_cache.hpp"
 #include "cider/optim/adam.hpp"
 
 #include <memory>
@@ -59,7 +59,8 @@ struct CheckpointTarget {
   void load(const std::filesystem::path& dir) {
     const CheckpointReader r(dir);
     CheckpointRestore restore(r);
-    restore.params(store).adam("opt", *adam, store);
+    stage_params(restore, store);
+    stage_adam(restore, "opt", *adam, store);
     buffer.stage_restore(r, restore, "replay");
     restore.commit();
   }

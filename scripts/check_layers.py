@@ -18,13 +18,16 @@ the rule broken):
                  to that of UMBRELLA_TOP only;
   target         the CMake target of the including file links (directly or transitively) the
                  target of the included file, or the third-party target that provides it.
+With --map, a Markdown file (docs/design.md) must hold a section '## Map of the headers' whose list
+items ("- `core/env.hpp`: ...") name every file under the include directory exactly once:
+  map            a file the map does not list, a listed file that does not exist, a file listed twice.
 The target graph is read from the top-level CMakeLists.txt (add_library, target_link_libraries).
 The map from directories to targets is written below; it is cross-checked against CMakeLists.txt:
 every target it names must be defined there, every cider target defined there must be a layer's
 (or listed in NOT_LAYER_TARGETS), and the table in CMakeLists.txt's comment ("#   cider::core
 detail/ core/ ...") must list the same directories per target.
 Exit status: 0 when clean, 1 on any violation, 2 when the input cannot be read.
-Usage: scripts/check_layers.py [include/cider] [--cmake CMakeLists.txt]
+Usage: scripts/check_layers.py [include/cider] [--cmake CMakeLists.txt] [--map docs/design.md]
        (--cmake defaults to the CMakeLists.txt two directories above the include directory)
 """
 import pathlib
@@ -58,6 +61,9 @@ THIRD_PARTY = {
 # violation (remove it). Empty: include/cider has no exception.
 ALLOWED = {
 }
+
+MAP_HEADING = "## Map of the headers"
+MAP_ITEM = re.compile(r'^- `([^`]+)`', re.M)
 
 INCLUDE = re.compile(r'^[ \t]*#[ \t]*include(?:_next)?\b[ \t]*(.*)$', re.M)
 WRITTEN = re.compile(r'^([<"])([^">]+)[">]')
@@ -303,33 +309,66 @@ def check_tree(root, links):
     return len(files), seen, violations, [message for _, message in used]
 
 
+# --- the map of the headers ----------------------------------------------------------------------
+
+def map_entries(path):
+    """The files named by the list items of the section MAP_HEADING of a Markdown file, in order."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as e:
+        fail_input(f"cannot read {path}: {e.strerror}")
+    start = re.search(r'^' + re.escape(MAP_HEADING) + r'[ \t]*$', text, re.M)
+    if not start:
+        fail_input(f"{path}: no section '{MAP_HEADING}'")
+    end = re.search(r'^## ', text[start.end():], re.M)
+    section = text[start.end():start.end() + end.start()] if end else text[start.end():]
+    return MAP_ITEM.findall(section)
+
+
+def check_map(path, root):
+    """Violations where the map in `path` and the files under root differ."""
+    files = {p.relative_to(root).as_posix() for p in root.rglob("*") if p.is_file()}
+    listed = map_entries(path)
+    errors = [f"map: {path} lists {rel} more than once" for rel in sorted({r for r in listed if listed.count(r) > 1})]
+    errors += [f"map: {root}/{rel} exists, but the map in {path} ('{MAP_HEADING}') does not list it"
+               for rel in sorted(files - set(listed))]
+    errors += [f"map: {path} lists {rel}, which does not exist under {root}" for rel in sorted(set(listed) - files)]
+    return errors
+
+
 def parse_args(argv):
-    args, cmake = [], None
+    args, cmake, header_map = [], None, None
     it = iter(argv)
     for a in it:
-        if a == "--cmake":
-            cmake = next(it, None)
-            if cmake is None:
-                fail_input("--cmake needs a path")
+        if a in ("--cmake", "--map"):
+            value = next(it, None)
+            if value is None:
+                fail_input(f"{a} needs a path")
+            if a == "--cmake":
+                cmake = value
+            else:
+                header_map = pathlib.Path(value)
         else:
             args.append(a)
     if len(args) > 1:
-        fail_input("usage: check_layers.py [include/cider] [--cmake CMakeLists.txt]")
+        fail_input("usage: check_layers.py [include/cider] [--cmake CMakeLists.txt] [--map docs/design.md]")
     root = pathlib.Path(args[0] if args else "include/cider")
     if not root.is_dir():
         fail_input(f"{root} is not a directory")
     if root.resolve().name != "cider":
         fail_input(f"{root}: expected the directory cider/ of an include path (its includes say cider/...)")
     cmake = pathlib.Path(cmake) if cmake else root.resolve().parent.parent / "CMakeLists.txt"
-    return root, cmake
+    return root, cmake, header_map
 
 
 def main(argv):
     try:
-        root, cmake = parse_args(argv)
+        root, cmake, header_map = parse_args(argv)
         text, defined, links = read_cmake(cmake)
         violations = cross_check_cmake(cmake, text, defined, links)
         count, seen, found, used = check_tree(root, links)
+        if header_map:
+            found += check_map(header_map, root)
     except InputError as e:
         print(f"check_layers: cannot run: {e}", file=sys.stderr)
         return 2

@@ -8,6 +8,7 @@ cd "$(dirname "$0")/.."
 packages=(build-essential cmake pkg-config libeigen3-dev nlohmann-json3-dev doctest-dev
           libbullet-dev libbenchmark-dev libcli11-dev python3-numpy libzmq3-dev cppzmq-dev
           libprotobuf-dev protobuf-compiler  # cider::metrics: TensorBoard event files (--tensorboard)
+          pybind11-dev python3-dev python3-matplotlib  # the Python module cider (python/) and its example's plot
           clang libclang-rt-dev)  # clang: the fuzzers (scripts/fuzz.sh)
 missing=()
 for p in "${packages[@]}"; do

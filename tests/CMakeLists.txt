@@ -68,8 +68,9 @@ else()
 endif()
 
 # The include direction between layers and CMake targets (scripts/check_layers.py) on the real
-# headers, and that the check fails on each fixture of tests/layer_fixture (each a small
-# include/cider tree with one kind of violation), naming the file, the line and the rule.
+# headers, the map of the headers in docs/design.md against the files, and that the check fails on
+# each fixture of tests/layer_fixture (each a small include/cider tree with one kind of violation),
+# naming the file, the line and the rule.
 # The check needs python3 (scripts/setup.sh installs it): without it, configuration fails rather
 # than leaving the tests out.
 find_package(Python3 COMPONENTS Interpreter QUIET)
@@ -79,16 +80,23 @@ if(NOT Python3_Interpreter_FOUND)
 endif()
 set(cider_check_layers ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_layers.py)
 add_test(NAME layers:include_direction
-         COMMAND ${cider_check_layers} ${PROJECT_SOURCE_DIR}/include/cider --cmake ${PROJECT_SOURCE_DIR}/CMakeLists.txt)
-# layers:<name> runs the check on layer_fixture/<fixture>/cider and passes when the output holds
-# `message` and a non-zero count of violations.
+         COMMAND ${cider_check_layers} ${PROJECT_SOURCE_DIR}/include/cider --cmake ${PROJECT_SOURCE_DIR}/CMakeLists.txt
+                 --map ${PROJECT_SOURCE_DIR}/docs/design.md)
+# layers:<name> runs the check on layer_fixture/<fixture>/cider (with the fixture's CMakeLists.txt
+# and map design.md where it has them) and passes when the output holds `message` and a non-zero
+# count of violations.
 function(cider_layer_fixture_test name fixture message)
+  set(dir ${CMAKE_CURRENT_SOURCE_DIR}/layer_fixture/${fixture})
   set(cmake_file ${PROJECT_SOURCE_DIR}/CMakeLists.txt)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/layer_fixture/${fixture}/CMakeLists.txt)
-    set(cmake_file ${CMAKE_CURRENT_SOURCE_DIR}/layer_fixture/${fixture}/CMakeLists.txt)
+  if(EXISTS ${dir}/CMakeLists.txt)
+    set(cmake_file ${dir}/CMakeLists.txt)
+  endif()
+  set(map)
+  if(EXISTS ${dir}/design.md)
+    set(map --map ${dir}/design.md)
   endif()
   add_test(NAME layers:${name}
-           COMMAND ${cider_check_layers} ${CMAKE_CURRENT_SOURCE_DIR}/layer_fixture/${fixture}/cider --cmake ${cmake_file})
+           COMMAND ${cider_check_layers} ${dir}/cider --cmake ${cmake_file} ${map})
   set_tests_properties(layers:${name} PROPERTIES
     PASS_REGULAR_EXPRESSION "${message}.*check_layers: [0-9]+ files, [0-9]+ includes, [1-9][0-9]* violations")
 endfunction()
@@ -108,6 +116,10 @@ cider_layer_fixture_test(check_refuses_zeromq_outside_fleet target_zeromq
   "algo/learner\\.hpp:4: #include <zmq\\.hpp>: target rule: algo/ is in cider::rl, which does not link cppzmq")
 cider_layer_fixture_test(check_refuses_cmake_drift cmake_drift
   "target cider_tools \\(cider::tools\\), which check_layers\\.py maps layers to, is not defined there")
+cider_layer_fixture_test(check_refuses_file_missing_from_map map_drift
+  "map: .*map_drift/cider/core/unlisted\\.hpp exists, but the map in .*design\\.md \\('## Map of the headers'\\) does not list it")
+cider_layer_fixture_test(check_refuses_map_entry_without_file map_drift
+  "map: .*design\\.md lists core/gone\\.hpp, which does not exist under")
 # It says that it cannot run (and exits with 2) when it has nothing to read.
 add_test(NAME layers:check_fails_without_input
          COMMAND ${cider_check_layers} ${CMAKE_CURRENT_SOURCE_DIR}/layer_fixture/no_such_tree/cider)

@@ -3,7 +3,7 @@
 #include "cider/algo/actor_critic.hpp"
 #include "cider/data/archive_store.hpp"
 #include "cider/data/task_sampler.hpp"
-#include "cider/data/teacher_cache.hpp"
+#include "cider/algo/teacher_cache.hpp"
 #include "test_util.hpp"
 
 #include <fstream>

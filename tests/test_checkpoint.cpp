@@ -1,6 +1,6 @@
 #include <doctest/doctest.h>
 
-#include "cider/data/checkpoint.hpp"
+#include "cider/data/model_checkpoint.hpp"
 #include "test_util.hpp"
 
 #include <sys/resource.h>
@@ -447,15 +447,17 @@ TEST_CASE("CheckpointRestore applies every staged part only on commit") {
   std::int64_t env_steps = 0;
   {
     CheckpointRestore restore(reader);
-    restore.params(model.store).adam("critic", *model.critic_opt, model.store);
+    stage_params(restore, model.store);
+    stage_adam(restore, "critic", *model.critic_opt, model.store);
     restore.on_commit([&, staged = reader.scalar<std::int64_t>("counters/env_steps")] { env_steps = staged; });
-    CHECK_THROWS_AS(restore.adam("actor", *model.actor_opt, model.store), CheckpointError);
+    CHECK_THROWS_AS(stage_adam(restore, "actor", *model.actor_opt, model.store), CheckpointError);
   }
   CHECK(model.snapshot() == before);
   CHECK(env_steps == 0);
 
   CheckpointRestore restore(reader);
-  restore.params(model.store).adam("critic", *model.critic_opt, model.store);
+  stage_params(restore, model.store);
+  stage_adam(restore, "critic", *model.critic_opt, model.store);
   restore.on_commit([&, staged = reader.scalar<std::int64_t>("counters/env_steps")] { env_steps = staged; });
   CHECK(model.snapshot() == before);
   restore.commit();

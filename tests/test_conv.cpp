@@ -136,7 +136,7 @@ const std::vector<ConvCase> kConvCases = {
     {{3, 4, 6}, {2, 3, 2, 0}, 1}, {{2, 5, 3}, {2, 5, 1, 2}, 3}, {{1, 7, 7}, {2, 3, 3, 1}, 3}, {{4, 3, 3}, {2, 3, 1, 1}, 1},
     {{3, 1, 1}, {2, 3, 1, 1}, 3}, {{1, 2, 7}, {2, 3, 1, 1}, 3}, {{2, 4, 4}, {2, 3, 1, 2}, 1}, {{2, 6, 4}, {3, 3, 2, 1}, 3},
     {{2, 1, 2}, {2, 5, 1, 2}, 3}, {{1, 3, 1}, {2, 5, 1, 2}, 1}, {{2, 2, 3}, {2, 4, 3, 2}, 3},
-    // Stride 2 onto half the (even) size: the polyphase path, with kernels 1 to 4
+    // Stride 2 onto half the (even) size: the polyphase path for kernels 2 to 4, row by row for 1
     {{2, 8, 6}, {3, 4, 2, 1}, 3}, {{3, 4, 4}, {2, 1, 2, 0}, 3}, {{2, 2, 2}, {2, 3, 2, 1}, 1}, {{1, 6, 2}, {2, 5, 2, 2}, 3},
     // 256 output pixels or more: one image per GEMM, straight into the output
     {{1, 16, 16}, {2, 3, 1, 1}, 2}, {{2, 33, 32}, {2, 3, 2, 1}, 1}, {{1, 32, 32}, {2, 3, 2, 1}, 2},

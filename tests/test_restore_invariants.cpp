@@ -2,7 +2,7 @@
 // stays all-or-nothing when a value is refused.
 #include <doctest/doctest.h>
 
-#include "cider/data/checkpoint.hpp"
+#include "cider/data/model_checkpoint.hpp"
 #include "cider/data/replay_buffer.hpp"
 #include "test_util.hpp"
 

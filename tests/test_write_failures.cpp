@@ -6,7 +6,7 @@
 #include <doctest/doctest.h>
 
 #include "cider/algo/interactive_distillation.hpp"
-#include "cider/data/checkpoint.hpp"
+#include "cider/data/model_checkpoint.hpp"
 #include "point_reach_family.hpp"
 #include "test_util.hpp"
 

@@ -58,7 +58,7 @@ void routing_example(cider::ParamStore<float>& store) {  // store has groups enc
   (void)same, (void)frozen;
 }
 
-#include <cider/data/checkpoint.hpp>
+#include <cider/data/model_checkpoint.hpp>
 
 void checkpoint_example(cider::ParamStore<float>& store, cider::Adam<float>& critic_adam, cider::Adam<float>& actor_adam) {
   using namespace cider;
@@ -69,7 +69,7 @@ void checkpoint_example(cider::ParamStore<float>& store, cider::Adam<float>& cri
   (void)step;
 }
 
-#include <cider/data/checkpoint.hpp>
+#include <cider/data/model_checkpoint.hpp>
 
 #include <cstdint>
 
@@ -83,7 +83,7 @@ void custom_checkpoint(cider::ParamStore<float>& store, std::int64_t& episodes) 
 
   const CheckpointReader reader("run/ckpt");             // reads and validates everything
   CheckpointRestore restore(reader);
-  restore.params(store);                                  // staged: checked and copied aside
+  stage_params(restore, store);                           // staged: checked and copied aside
   const std::int64_t restored = reader.scalar<std::int64_t>("counters/episodes");
   restore.on_commit([&episodes, restored] { episodes = restored; });
   restore.commit();                                       // only now does anything change

@@ -2,8 +2,8 @@
 // teacher cache, task-balanced sampling and a distillation loss on the student's own stream.
 #include <cider/algo/actor_critic.hpp>
 #include <cider/algo/distillation_step.hpp>
-#include <cider/data/observation_batch.hpp>
-#include <cider/data/teacher_cache.hpp>
+#include <cider/algo/observation_batch.hpp>
+#include <cider/algo/teacher_cache.hpp>
 #include <cider/data/task_sampler.hpp>
 #include <cider/env/point_reach.hpp>
 #include <cider/losses/distill.hpp>

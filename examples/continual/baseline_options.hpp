@@ -4,7 +4,7 @@
 // share with the online methods, as in the paper: the networks, the batch size and Adam of
 // cfg.rlpd, DisCoRL's distillation batch, Adam, loss and task sampling, the evaluation sets.
 
-#include "cider/detail/config_reader.hpp"
+#include "cider/core/fields_json.hpp"
 #include "cider/baselines/ewc_penalty.hpp"
 #include "cider/baselines/td3bc.hpp"
 
@@ -15,7 +15,7 @@ struct EwcOptions {
 
   template <class Self, class Visit>
   static void fields(Self& c, Visit& v) {
-    v.number("lambda", c.lambda, cider::detail::Range::closed(0, 1e12));
+    v.number("lambda", c.lambda, cider::Range::closed(0, 1e12));
     v.number("fisher_minibatches", c.fisher.minibatches, cider::FisherConfig::kMinibatches);
     v.number("fisher_batch", c.fisher.batch, cider::FisherConfig::kBatch);
   }
@@ -32,11 +32,11 @@ struct OfflineOptions {
 
   template <class Self, class Visit>
   static void fields(Self& c, Visit& v) {
-    using cider::detail::Range;
-    v.number("bc_steps", c.bc_steps, Range::closed(1, cider::detail::kMaxSteps));
-    v.number("rl_steps", c.rl_steps, Range::closed(1, cider::detail::kMaxSteps));
-    v.number("discorl_steps", c.discorl_steps, Range::closed(1, cider::detail::kMaxSteps));
-    v.number("loss_log_interval", c.loss_log_interval, Range::closed(0, cider::detail::kMaxSteps));
+    using cider::Range;
+    v.number("bc_steps", c.bc_steps, Range::closed(1, cider::kMaxSteps));
+    v.number("rl_steps", c.rl_steps, Range::closed(1, cider::kMaxSteps));
+    v.number("discorl_steps", c.discorl_steps, Range::closed(1, cider::kMaxSteps));
+    v.number("loss_log_interval", c.loss_log_interval, Range::closed(0, cider::kMaxSteps));
     v.section("td3bc", c.td3bc);
     v.value("discorl_warm_start", c.discorl_warm_start);
   }
@@ -51,7 +51,7 @@ struct BaselineOptions {
     v.section("ewc", c.ewc);
     v.section("offline", c.offline);
   }
-  void validate(const std::string& where = "BaselineOptions") const { cider::detail::check_config(*this, where); }
+  void validate(const std::string& where = "BaselineOptions") const { cider::check_config(*this, where); }
 };
 
 // --preset quick: offline budgets that suit 64-wide networks on PointReach, Fisher batches of 128.
@@ -65,8 +65,8 @@ inline BaselineOptions quick_baseline_options() {
   return o;
 }
 
-inline cider::json ewc_json(const BaselineOptions& o) { return cider::detail::write_config(o.ewc); }
-inline cider::json offline_json(const BaselineOptions& o) { return cider::detail::write_config(o.offline); }
+inline cider::json ewc_json(const BaselineOptions& o) { return cider::write_fields(o.ewc); }
+inline cider::json offline_json(const BaselineOptions& o) { return cider::write_fields(o.offline); }
 
 // Overrides the fields present in the "ewc" and "offline" members of `config` (either may be
 // absent) and removes those members, leaving the ContinualConfig fields. `source` (the file
@@ -79,7 +79,7 @@ inline BaselineOptions take_baseline_options(cider::json& config, BaselineOption
       sections[key] = config[key];
       config.erase(key);
     }
-  cider::detail::read_config(sections, path, o);
+  cider::read_config(sections, path, o);
   o.validate(path);
   return o;
 }

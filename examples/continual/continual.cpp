@@ -9,9 +9,9 @@
 // experts (single-task learners from scratch, which also save every stage's transitions and
 // policy). The offline methods bc, td3bc, sac_offline and discorl learn from an experts run's
 // output (--data) and save each stage's policy to --out/policies/<kk>. Every hyper-parameter has
-// the paper's value by default, but for what a suite's presets set apart (suites.hpp: on the
-// Bullet suites a BC term, and per preset the distillation ratio, the early stop and the critic's
-// entropy term); --preset quick shrinks networks and budgets for short runs, --config FILE
+// the paper's value by default, but for what a suite sets apart (suites.hpp: on the Bullet suites
+// a BC term) and what its preset does (presets.hpp: on the Bullet suites the early stop and the
+// critic's entropy term; --preset quick shrinks networks and stages for short runs); --config FILE
 // overrides any field (JSON, see --print-config). Progress
 // goes to stderr (and with --tensorboard DIR, when built with cider::metrics, to a TensorBoard
 // event file and metrics.jsonl under DIR/<label or method>-s<seed>); after every stage of an online method the learner, archives and progress are
@@ -63,28 +63,6 @@ ContinualConfig method_config(const std::string& method, ContinualConfig c) {
   } else if (!is_offline_method(method)) {
     throw std::invalid_argument("unknown method '" + method + "' (" + method_names + ")");
   }
-  return c;
-}
-
-ContinualConfig with_settings(ContinualConfig c, const PresetSettings& p) {
-  c.distill_ratio = p.distill_ratio;
-  c.trainer.stop_on_success = p.stop_on_success;
-  c.trainer.restore_best_if_solved = p.restore_best_if_solved;
-  c.rlpd.entropy_backup = p.entropy_backup;
-  return c;
-}
-
-// Short runs: 64-wide networks, small batches, short budgets.
-ContinualConfig quick_preset(ContinualConfig c, const SuiteInfo& suite) {
-  c.rlpd.batch_size = 128;
-  c.rlpd.model.trunk_features = 64;
-  c.rlpd.model.actor_trunk.hidden = {64, 64};
-  c.rlpd.model.critic_mlp.hidden = {64, 64};
-  c.distill_batch = 128;
-  c.trainer.max_env_steps = suite.quick_budget;
-  c.trainer.eval_interval = suite.quick_budget / 10;
-  c.trainer.log_interval = suite.quick_budget / 10;
-  c.eval_sets = suite.quick_eval_sets;
   return c;
 }
 
@@ -286,7 +264,7 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.0, 10.0));
   run->add_option("--order", order, "task order as comma-separated indices, e.g. 2,0,1; a subset runs only those tasks (default: all, suite order)");
   run->add_option("--seed", seed, "run seed")->capture_default_str();
-  run->add_option("--preset", preset, "paper (the paper's settings but for the suite's departures, docs/design.md) | quick (small networks, short budgets)")->capture_default_str();
+  run->add_option("--preset", preset, "paper (the paper's settings but for the suite's departures, docs/design.md) | quick (smaller networks, shorter stages: the main job)")->capture_default_str();
   run->add_option("--config", config_file, "JSON file overriding any configuration field");
   run->add_option("--steps", budget, "budget per stage (overrides the preset): env steps, or gradient steps for the offline methods")
       ->check(CLI::PositiveNumber);
@@ -357,13 +335,10 @@ int main(int argc, char** argv) {
     ContinualConfig cfg;
     cfg.rlpd.target_entropy = suite.info.target_entropy;
     cfg.rlpd.bc_weight = suite.info.bc_weight;
-    cfg = with_settings(cfg, suite.info.preset(preset));
+    cfg = with_preset(cfg, suite.info.presets(preset));
     cfg.rlpd.threads = threads;  // before --config, which may set rlpd.threads too
     BaselineOptions baselines;
-    if (preset == "quick") {
-      cfg = quick_preset(cfg, suite.info);
-      baselines = quick_baseline_options();
-    }
+    if (preset == "quick") baselines = quick_baseline_options();
     cfg = method_config(method, cfg);
     const bool offline = is_offline_method(method);
     if (!config_file.empty()) {

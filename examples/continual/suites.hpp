@@ -2,8 +2,9 @@
 // Task suites the continual driver can run: owned environments and operators, in a chosen order.
 
 #include "cider/algo/interactive_distillation.hpp"
-#include "cider/detail/config_reader.hpp"
+#include "cider/core/fields_json.hpp"
 #include "cider/env/point_reach.hpp"
+#include "presets.hpp"
 
 #include <memory>
 #include <sstream>
@@ -14,57 +15,18 @@
 #include "cider_bullet/tasks.hpp"
 #endif
 
-// What one preset of a suite sets apart from the library's defaults (the paper's settings).
-struct PresetSettings {
-  double distill_ratio = 1;             // ContinualConfig::distill_ratio (1: the paper's)
-  bool stop_on_success = true;          // TrainerConfig::stop_on_success (the paper's: a stage ends at the criterion)
-  bool restore_best_if_solved = false;  // TrainerConfig::restore_best_if_solved
-  bool entropy_backup = true;           // RlpdConfig::entropy_backup (the paper's critic target)
-};
-
 struct SuiteInfo {
   double target_entropy = -3.5;  // the paper's value for 6-D actions
-  long long quick_budget = 2000;  // the quick preset's env steps per stage, evaluated every tenth
-  int quick_eval_sets = 2;        // the quick preset's evaluation sets (of 20 episodes) per entry of S
   double extra_clearance_mm = 0;  // Bullet suites: added to every fit (cider_bullet::Fit)
   double bc_weight = 0;           // RlpdConfig::bc_weight of both presets (0: the paper's RLPD)
-  PresetSettings paper, quick;
+  SuitePresets presets;            // --preset paper and quick (presets.hpp)
   cider::json operator_settings;  // Bullet suites: the scripted operators' takeover rules (for the report)
-
-  const PresetSettings& preset(const std::string& name) const {
-    if (name == "paper") return paper;
-    if (name == "quick") return quick;
-    throw std::invalid_argument("--preset must be paper or quick, not '" + name + "'");
-  }
 };
 
 // The Bullet suites' behaviour-cloning weight. Without it the single-task policies swing between
 // 0% and 100% from one evaluation to the next: far from the fixture the critic is flat, and the
 // actor drifts away from the operator's motions where nothing pulls it back (docs/results.md).
 constexpr double kBulletBcWeight = 1.0;
-
-// The Bullet suites' quick preset: 4 distillation updates per RL update. With the paper's one, RL
-// on a new task pulls the 64-wide actor off the earlier tasks faster than distillation brings it
-// back: over five seeds CIDER ended at 54.6 ± 21.1% with 1 and at 73.8 ± 16.2% with 4, higher in
-// every seed (docs/results.md).
-inline PresetSettings bullet_quick_settings() {
-  PresetSettings p;
-  p.distill_ratio = 4;
-  return p;
-}
-
-// The Bullet suites' paper preset: the paper's one distillation update per RL update, every stage
-// trained for its whole budget with its best evaluation handed over, and no entropy term in the
-// critic's target (HIL-SERL's default). With these CIDER meets the paper's claim in five seeds
-// (99.6 ± 0.8%); stopping at the criterion ended at 93.6 ± 2.9%, and 4 distillation updates held
-// the chip tray back (docs/results.md, docs/design.md).
-inline PresetSettings bullet_paper_settings() {
-  PresetSettings p;
-  p.stop_on_success = false;
-  p.restore_best_if_solved = true;
-  p.entropy_backup = false;
-  return p;
-}
 
 // The Bullet suites' default extra clearance: the tight fits (0.2-1 mm per side, no lead-ins) are
 // not learned by the single-task learner within the protocol's budgets (docs/results.md).
@@ -85,7 +47,7 @@ struct Suite {
 };
 
 #ifdef CIDER_HAVE_BULLET
-inline std::string suite_names() { return "point_reach | bullet | bullet_depth"; }
+inline std::string suite_names() { return "point_reach | bullet | bullet_depth | bullet_pixels"; }
 #else
 inline std::string suite_names() { return "point_reach (this build has no Bullet)"; }
 #endif
@@ -124,7 +86,7 @@ inline Suite make_suite(const std::string& name, int num_tasks, const std::strin
     if (extra_clearance_mm > 0) throw std::invalid_argument("--clearance-mm applies to the Bullet suites only");
     if (!operator_section.is_null()) throw std::invalid_argument(where + " applies to the Bullet suites only");
     s.info.target_entropy = -1.0;  // 2-D actions
-    s.info.quick_budget = 2000;
+    s.info.presets = point_reach_presets();
     for (int k = 0; k < num_tasks; ++k) {
       auto env = std::make_unique<cider::PointReach>(cider::point_reach_task(k, num_tasks), cider::PointReachConfig{},
                                                      "reach" + std::to_string(k));
@@ -133,23 +95,23 @@ inline Suite make_suite(const std::string& name, int num_tasks, const std::strin
       s.envs.push_back(std::move(env));
     }
 #ifdef CIDER_HAVE_BULLET
-  } else if (name == "bullet" || name == "bullet_depth") {
-    // The six Bullet tasks in the paper's order; perception vector or 16x16 wrist depth image.
+  } else if (name == "bullet" || name == "bullet_depth" || name == "bullet_pixels") {
+    // The six Bullet tasks in the paper's order; perception vector, 16x16 wrist depth image or two
+    // 64x64 wrist RGB views.
     s.info.target_entropy = -3.5;
-    s.info.quick_budget = 30000;
-    s.info.quick_eval_sets = 5;  // the paper's
     s.info.bc_weight = kBulletBcWeight;
-    s.info.paper = bullet_paper_settings();
-    s.info.quick = bullet_quick_settings();
+    s.info.presets = bullet_presets();
     s.info.extra_clearance_mm = extra_clearance_mm < 0 ? kDefaultExtraClearanceMm : extra_clearance_mm;
     cider_bullet::Fit fit;
     fit.extra_clearance = s.info.extra_clearance_mm * 1e-3;
     cider_bullet::TaskEnvConfig ec;
-    ec.mode = name == "bullet" ? cider_bullet::ObservationMode::perception : cider_bullet::ObservationMode::depth;
+    ec.mode = name == "bullet"         ? cider_bullet::ObservationMode::perception
+              : name == "bullet_depth" ? cider_bullet::ObservationMode::depth
+                                       : cider_bullet::ObservationMode::rgb;
     cider_bullet::OperatorConfig rules;
-    if (!operator_section.is_null()) cider::detail::read_config(operator_section, where, rules);
-    cider::detail::check_config(rules, where);
-    s.info.operator_settings = cider::detail::write_config(rules);
+    if (!operator_section.is_null()) cider::read_config(operator_section, where, rules);
+    cider::check_config(rules, where);
+    s.info.operator_settings = cider::write_fields(rules);
     std::uint64_t k = 0;
     for (const cider_bullet::TaskSpec& spec : cider_bullet::all_tasks(fit)) {
       auto env = std::make_unique<cider_bullet::TaskEnv>(spec, ec);

@@ -163,13 +163,16 @@ if(HAVE_BULLET)
   endif()
   # Each preset's departures from the paper's settings (suites.hpp), and a --config still over them.
   file(WRITE "${WORK}/stop.json" [[{"trainer": {"stop_on_success": true}}]])
-  foreach(case "paper;;1;OFF;ON;OFF" "quick;;4;ON;OFF;ON" "paper;--config;1;ON;ON;OFF")  # string(JSON) reads booleans as ON/OFF
+  # preset;--config?;distill_ratio;stop_on_success;restore_best_if_solved;entropy_backup;width;steps
+  foreach(case "paper;;1;OFF;ON;OFF;256;30000" "quick;;3;OFF;ON;OFF;128;10000" "paper;--config;1;ON;ON;OFF;256;30000")  # string(JSON) reads booleans as ON/OFF
     list(GET case 0 preset)
     list(GET case 1 with_config)
     list(GET case 2 want_ratio)
     list(GET case 3 want_stop)
     list(GET case 4 want_best)
     list(GET case 5 want_entropy)
+    list(GET case 6 want_width)
+    list(GET case 7 want_steps)
     set(extra)
     if(with_config)
       set(extra --config "${WORK}/stop.json")
@@ -183,10 +186,14 @@ if(HAVE_BULLET)
     string(JSON stop GET "${out}" trainer stop_on_success)
     string(JSON best GET "${out}" trainer restore_best_if_solved)
     string(JSON entropy GET "${out}" rlpd entropy_backup)
-    set(got "${stop};${best};${entropy}")
-    if(NOT ratio EQUAL want_ratio OR NOT got STREQUAL "${want_stop};${want_best};${want_entropy}")
-      fail("bullet --preset ${preset} ${extra}: distill_ratio ${ratio}, stop_on_success;restore_best_if_solved;entropy_backup ${got}, "
-           "expected ${want_ratio}, ${want_stop};${want_best};${want_entropy}")
+    string(JSON width GET "${out}" rlpd model trunk_features)
+    string(JSON critic_width GET "${out}" rlpd model critic hidden 1)
+    string(JSON steps GET "${out}" trainer max_env_steps)
+    set(got "${stop};${best};${entropy};${width};${critic_width};${steps}")
+    if(NOT ratio EQUAL want_ratio OR NOT got STREQUAL "${want_stop};${want_best};${want_entropy};${want_width};${want_width};${want_steps}")
+      fail("bullet --preset ${preset} ${extra}: distill_ratio ${ratio}, stop_on_success;restore_best_if_solved;entropy_backup;"
+           "trunk and critic widths;max_env_steps ${got}, expected ${want_ratio}, "
+           "${want_stop};${want_best};${want_entropy};${want_width};${want_width};${want_steps}")
     endif()
   endforeach()
   foreach(bad [[{"stall_steps": 0}]] [[{"handback": 1}]])

@@ -59,17 +59,14 @@ RlpdConfig rlpd_config(const Options& o, const SuiteInfo& info) {
   RlpdConfig c;
   c.target_entropy = info.target_entropy;
   c.bc_weight = info.bc_weight;
-  c.entropy_backup = info.preset(o.preset).entropy_backup;
-  if (o.preset == "quick") {  // as cider_continual's quick preset
-    c.batch_size = 128;
-    c.model.trunk_features = 64;
-    c.model.actor_trunk.hidden = {64, 64};
-    c.model.critic_mlp.hidden = {64, 64};
-  }
-  return c;
+  return with_preset(c, info.presets(o.preset));
 }
 
-long long budget(const Options& o, const SuiteInfo& info) { return o.steps > 0 ? o.steps : o.preset == "quick" ? info.quick_budget : 30000; }
+long long budget(const Options& o, const SuiteInfo& info) {
+  if (o.steps > 0) return o.steps;
+  const long long preset_steps = info.presets(o.preset).steps;
+  return preset_steps > 0 ? preset_steps : TrainerConfig{}.max_env_steps;
+}
 
 struct Task {
   Suite suite;
@@ -222,7 +219,7 @@ void add_common(CLI::App* app, Options& o) {
   app->add_option("--suite", o.suite, "task suite: " + suite_names())->capture_default_str();
   app->add_option("--tasks", o.tasks, "size of the PointReach family")->capture_default_str();
   app->add_option("--task", o.task, "task index within the suite")->capture_default_str();
-  app->add_option("--preset", o.preset, "paper | quick (64-wide networks, the suite's quick budget)")->capture_default_str();
+  app->add_option("--preset", o.preset, "paper | quick (the smaller networks and shorter stages of cider_continual's quick preset)")->capture_default_str();
   app->add_option("--seed", o.seed, "run seed (the actors' initial parameters equal the learner's)")->capture_default_str();
   app->add_option("--endpoint", o.endpoint, "ZeroMQ address (learner: bind; actor: connect)")->capture_default_str();
   app->add_option("--chunk", o.chunk, "transitions per message")->check(CLI::Range(1, 65536))->capture_default_str();

@@ -2,14 +2,15 @@
 // Umbrella header: the library's layers, from the core types to the continual learner (no
 // simulator, no baselines, no pictures). The layers, each including only those below it (checked
 // by scripts/check_layers.py):
-//   detail/, version.hpp   internal helpers (files, JSON, config fields, seeds)
-//   core/                  Matrix, ParamStore, the environment interface
+//   detail/, version.hpp   internal helpers (files, JSON, seeds)
+//   core/                  Matrix, ParamStore, the environment interface, config field lists
 //   autodiff/              the tape, operations, GEMM
 //   nn/ optim/ routing/    modules; Adam and Polyak; gradient routing
 //   losses/                losses as functions of variables
-//   data/                  .npy, checkpoints, replay buffers, archives, the teacher cache, samplers
+//   data/                  .npy, checkpoints, replay buffers, archives, samplers
 //   env/ eval/             a reference environment; evaluation, metrics, run reports (numbers)
-//   algo/                  the actor-critic, RLPD, the online trainer, Interactive Distillation
+//   algo/                  the actor-critic, RLPD, the online trainer, the teacher cache,
+//                          Interactive Distillation
 // Above them, included on their own: baselines/ (Finetune+EWC, TD3+BC, offline methods), fleet/
 // (actors and a learner over ZeroMQ, target cider::fleet), tools/
 // (SVG pictures and Markdown from reports) and testing/ (ready task sequences for tests).
@@ -46,10 +47,10 @@
 #include "cider/data/archive_store.hpp"
 #include "cider/data/augment.hpp"
 #include "cider/data/checkpoint.hpp"
+#include "cider/data/model_checkpoint.hpp"
 #include "cider/data/npy.hpp"
 #include "cider/data/replay_buffer.hpp"
 #include "cider/data/task_sampler.hpp"
-#include "cider/data/teacher_cache.hpp"
 
 #include "cider/env/point_reach.hpp"
 
@@ -66,3 +67,4 @@
 #include "cider/algo/online_trainer.hpp"
 #include "cider/algo/policy_snapshot.hpp"
 #include "cider/algo/rlpd.hpp"
+#include "cider/algo/teacher_cache.hpp"

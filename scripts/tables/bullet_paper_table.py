@@ -3,6 +3,8 @@
 docs/journal/2026-12-17-7b3e924-paper-preset.md on), from the kept reports.
 
 Usage: bullet_paper_table.py [docs/data] [--match TEXT]
+(The "quick preset" rows before the last three are the 64-wide preset that --preset quick was
+until 2026-12-22; --config quick_before.json repeats it.)
 --match keeps the rows whose name matches the regular expression TEXT (the first table of
 docs/journal/2026-12-21-8c9a210-paper-preset-claim-and-baselines.md: "as now|before the ninth").
 Per run: S after the last stage per task (%), A_5, the final average A_6 and the worst task;
@@ -51,11 +53,17 @@ rows('Finetune + Replay, paper preset as now', '--method replay --preset paper',
 rows('DisCoRL, paper preset as now', '--method discorl --preset paper --data paper-experts-sS', ['bullet-paper/paper-discorl-s%d' % s for s in range(1, 6)])
 rows('Finetune, paper preset before the ninth session', '--method finetune --preset paper --config paper_before.json', ['bullet-paper/paper-finetune-s%d' % s for s in range(1, 6)])
 rows('Finetune + Replay, paper preset before the ninth session', '--method replay --preset paper --config paper_before.json', ['bullet-paper/paper-replay-s%d' % s for s in range(1, 6)])
-rows('CIDER, quick preset (the previous section\'s n = 0.25 row)', '--method cider --preset quick', ['bullet-part2/ratio4-s%d' % s for s in range(1, 6)], False)
+rows('CIDER, quick preset (the previous section\'s n = 0.25 row)', '--method cider --preset quick --config quick_before.json', ['bullet-part2/ratio4-s%d' % s for s in range(1, 6)], False)
 rows('CIDER, quick preset, no early stop', '--method cider --preset quick --config nostop.json', ['bullet-paper/quick-nostop-s%d' % s for s in range(1, 6)])
 rows('CIDER, quick preset, no entropy term in the backup', '--method cider --preset quick --config noent.json', ['bullet-paper/quick-noent-s%d' % s for s in range(1, 6)])
 rows('CIDER, quick preset, target entropy -5', '--method cider --preset quick --config tent5.json', ['bullet-paper/quick-tent5-s%d' % s for s in range(1, 6)])
 rows('CIDER, quick preset, evaluation every 1000 steps', '--method cider --preset quick --config eval1000.json', ['bullet-paper/quick-eval1000-s%d' % s for s in range(1, 6)])
-rows('Finetune, quick preset', '--method finetune --preset quick', ['bullet-bc/finetune-s1', 'bullet-part2/finetune-s2', 'bullet-part2/finetune-s3', 'bullet-part2/finetune-s4', 'bullet-part2/finetune-s5'], False)
-rows('Finetune + Replay, quick preset', '--method replay --preset quick', ['bullet-bc/replay-s1', 'bullet-part2/replay-s2', 'bullet-part2/replay-s3', 'bullet-part2/replay-s4', 'bullet-part2/replay-s5'], False)
+rows('Finetune, quick preset', '--method finetune --preset quick --config quick_before.json', ['bullet-bc/finetune-s1', 'bullet-part2/finetune-s2', 'bullet-part2/finetune-s3', 'bullet-part2/finetune-s4', 'bullet-part2/finetune-s5'], False)
+rows('Finetune + Replay, quick preset', '--method replay --preset quick --config quick_before.json', ['bullet-bc/replay-s1', 'bullet-part2/replay-s2', 'bullet-part2/replay-s3', 'bullet-part2/replay-s4', 'bullet-part2/replay-s5'], False)
 rows('DisCoRL (125k steps), quick preset', '--method discorl --preset quick --data experts-sS', ['bullet-part2/discorl125k-s1', 'bullet-part2/discorl125k-s2', 'bullet-part2/discorl125k-s3', 'bullet-part2/discorl-s4', 'bullet-part2/discorl-s5'], False)
+# The quick preset as it is now (128-wide, 10k-step stages, whole stages with the best evaluation
+# handed over, no entropy term); run as --preset paper --config w128.json --steps 10000 --ratio R,
+# which --print-config shows to be the same configuration as --preset quick [--ratio R].
+rows('CIDER, quick preset as now (3 distillation updates per RL update)', '--method cider --preset quick', ['bullet-quick/w128-10k-r3-s%d' % s for s in range(1, 6)])
+rows('CIDER, quick preset with 5 distillation updates per RL update', '--method cider --preset quick --ratio 5', ['bullet-quick/w128-10k-r5-s%d' % s for s in range(1, 6)])
+rows('CIDER, quick preset with 8 distillation updates per RL update', '--method cider --preset quick --ratio 8', ['bullet-quick/w128-10k-r8-s%d' % s for s in range(1, 6)])

@@ -2,7 +2,8 @@
 # The continual driver with --actors 2 on two PointReach tasks: each stage's episodes come from two
 # actor processes over loopback. One actor is killed with SIGKILL mid-stage: the learner goes on,
 # restarts it, and the run finishes both stages with every actor exiting 0 at each stage's end,
-# nothing rejected, a report, and distillation in stage 2.
+# nothing rejected, a report, and distillation in stage 2; the progress lines carry each actor's
+# env steps per second and parameter versions.
 # Usage: continual_fleet.sh DRIVER WORK
 set -euo pipefail
 driver=$1 work=$2
@@ -37,4 +38,11 @@ for s in r["stages"]:
 print("final average", r["final_average"])
 PY
 grep -q "stage 2 (reach1): .* [1-9][0-9]* distillation updates" "$work/stderr.log" || { echo "no distillation in stage 2"; exit 1; }
+for a in 0 1; do
+  grep -qE "\[reach1\] train step .* actor${a}_env_steps_per_s [1-9][0-9.e+]* actor${a}_version [1-9]" "$work/stderr.log" ||
+    { echo "no progress line of stage 2 with actor $a's env steps per second and version"; exit 1; }
+done
+versions=$(grep -oE "\[reach1\] train step .* param_version [0-9]+" "$work/stderr.log" | grep -oE "[0-9]+$")
+[ "$(echo "$versions" | sort -n | tail -1)" -gt "$(echo "$versions" | head -1)" ] ||
+  { echo "param_version does not grow over stage 2's progress lines: $versions"; exit 1; }
 echo "continual run over the fleet: both stages done, the killed actor restarted"

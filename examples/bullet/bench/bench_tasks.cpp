@@ -1,4 +1,4 @@
-// Control steps per second of each Bullet task on one core, in both observation modes, for three
+// Control steps per second of each Bullet task on one core, in every observation mode, for three
 // drivers: the noisy scripted operator (approach, insertion, seating; reset on success), uniformly
 // random twists (mostly free space), and "seated": the operator to success followed by 100 steps
 // of random twists against the fixture (contact nearly every step). Resets are included.
@@ -51,11 +51,13 @@ void BM_ControlStep(benchmark::State& state, TaskSpec spec, ObservationMode mode
 
 const bool registered = [] {
   for (const TaskSpec& spec : all_tasks())
-    for (ObservationMode mode : {ObservationMode::perception, ObservationMode::depth})
+    for (ObservationMode mode : {ObservationMode::perception, ObservationMode::depth, ObservationMode::rgb})
       for (Driver d : {Driver::operator_, Driver::random, Driver::seated}) {
         const char* driver = d == Driver::operator_ ? "operator" : d == Driver::random ? "random" : "seated";
-        const std::string name = spec.name + "/" + (mode == ObservationMode::perception ? "perception" : "depth16") +
-                                 "/" + driver;
+        const char* observation = mode == ObservationMode::perception ? "perception"
+                                  : mode == ObservationMode::depth    ? "depth16"
+                                                                      : "rgb64x2";
+        const std::string name = spec.name + "/" + observation + "/" + driver;
         benchmark::RegisterBenchmark(name.c_str(), BM_ControlStep, spec, mode, d)->Unit(benchmark::kMicrosecond);
       }
   return true;

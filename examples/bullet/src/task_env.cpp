@@ -1,5 +1,7 @@
 #include "cider_bullet/task_env.hpp"
 
+#include "cider_bullet/gripper_fingers.hpp"
+
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -21,7 +23,8 @@ void put_rotation(cider::Vector& v, int at, const Mat3& R) {
 }  // namespace
 
 void TaskEnvConfig::validate() const {
-  require(mode == ObservationMode::perception || mode == ObservationMode::depth, "mode", "is not a known mode");
+  require(mode == ObservationMode::perception || mode == ObservationMode::depth || mode == ObservationMode::rgb, "mode",
+          "is not a known mode");
   require(max_episode_steps >= 1, "max_episode_steps", "must be >= 1");
   require(max_linear_speed > 0 && max_linear_speed <= 0.5, "max_linear_speed", "must be in (0, 0.5] m/s");
   require(max_angular_speed > 0 && max_angular_speed <= 3, "max_angular_speed", "must be in (0, 3] rad/s");
@@ -35,16 +38,20 @@ void TaskEnvConfig::validate() const {
   require(friction_min >= 0, "friction_min", "must be >= 0");
   require(friction_max >= friction_min, "friction_max", "must be >= friction_min");
   camera.validate();
+  wrist_1.validate();
+  wrist_2.validate();
   drive.validate();
 }
 
 TaskEnv::TaskEnv(TaskSpec spec, TaskEnvConfig config)
-    : spec_(std::move(spec)), cfg_((config.validate(), config)), camera_(cfg_.camera) {
+    : spec_(std::move(spec)), cfg_((config.validate(), config)), camera_(cfg_.camera),
+      wrist_1_(cfg_.wrist_1), wrist_2_(cfg_.wrist_2) {
   if (spec_.held.empty()) throw std::invalid_argument("TaskSpec.held of '" + spec_.name + "' is empty");
   if (spec_.fixture.empty()) throw std::invalid_argument("TaskSpec.fixture of '" + spec_.name + "' is empty");
   if (std::abs(spec_.axis_in_fixture.norm() - 1.0) > 1e-9)
     throw std::invalid_argument("TaskSpec.axis_in_fixture of '" + spec_.name + "' must be a unit vector");
   held_half_ = bounding_half_extents(spec_.held);
+  fingers_ = gripper_fingers(spec_.held);
   reset(0);
 }
 
@@ -54,9 +61,13 @@ cider::ObservationSpec TaskEnv::observation_spec() const {
   cider::ObservationSpec s;
   if (cfg_.mode == ObservationMode::perception) {
     s.state_dim = kProprioDim + kPerceptionDim;
-  } else {
+  } else if (cfg_.mode == ObservationMode::depth) {
     s.state_dim = kProprioDim;
     s.cameras.push_back(cider::CameraSpec{"wrist_depth", 1, cfg_.camera.height, cfg_.camera.width});
+  } else {
+    s.state_dim = kProprioDim;
+    s.cameras.push_back(cider::CameraSpec{"wrist_1", 3, cfg_.wrist_1.height, cfg_.wrist_1.width});
+    s.cameras.push_back(cider::CameraSpec{"wrist_2", 3, cfg_.wrist_2.height, cfg_.wrist_2.width});
   }
   return s;
 }
@@ -97,6 +108,25 @@ std::vector<std::uint8_t> TaskEnv::depth_image() const {
   std::vector<std::uint8_t> image;
   camera_.render(gripper_pose(), scene, image);
   return image;
+}
+
+ColouredBoxes TaskEnv::coloured_scene() const {
+  const std::size_t table = table_boxes().size();
+  ColouredBoxes scene;
+  scene.add(Boxes(fixture_boxes_.begin(), fixture_boxes_.begin() + table), palette::table);
+  scene.add(Boxes(fixture_boxes_.begin() + table, fixture_boxes_.end()), palette::fixture);
+  scene.add(held_world_boxes(), palette::held);
+  scene.add(transformed(fingers_, gripper_pose()), palette::finger);
+  return scene;
+}
+
+std::vector<std::vector<std::uint8_t>> TaskEnv::rgb_views() const {
+  const ColouredBoxes scene = coloured_scene();
+  const Pose gripper = gripper_pose();
+  std::vector<std::vector<std::uint8_t>> views(2);
+  wrist_1_.render(gripper, scene, views[0]);
+  wrist_2_.render(gripper, scene, views[1]);
+  return views;
 }
 
 void TaskEnv::set_substep_callback(std::function<void()> callback) {
@@ -177,8 +207,10 @@ cider::Observation TaskEnv::observe() {
     put_noisy_pose(obs.state, 27, gripper_inverse * fixture_);
     put_noisy_pose(obs.state, 36, gripper_inverse * x);
     put(obs.state, 45, held_half_ / kLengthScale);
-  } else {
+  } else if (cfg_.mode == ObservationMode::depth) {
     obs.images.push_back(depth_image());
+  } else {
+    obs.images = rgb_views();
   }
   return obs;
 }

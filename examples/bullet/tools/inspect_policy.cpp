@@ -25,6 +25,7 @@
 
 #include <cider/baselines/offline.hpp>
 #include <cider/algo/config_json.hpp>
+#include <cider/data/model_checkpoint.hpp>
 
 #include <cmath>
 #include <cstdio>
@@ -114,7 +115,7 @@ int main(int argc, char** argv) {
     TaskEnv env(all_tasks(fit)[std::size_t(order[std::size_t(o.stage)])], env_config);
 
     cider::ActorCriticConfig model;
-    cider::detail::read_config(config.at("rlpd").at("model"), "config.rlpd.model", model);
+    cider::read_config(config.at("rlpd").at("model"), "config.rlpd.model", model);
     cider::ActorCritic<float> ac(env.observation_spec(), env.action_dim(), model, 0);
     // the policy: --snapshot, else the learner checkpoint alone if given, else the experts run's snapshot
     const bool from_learner = o.snapshot.empty() && !o.learner.empty();
@@ -125,7 +126,7 @@ int main(int argc, char** argv) {
     if (!o.learner.empty()) {
       const cider::CheckpointReader reader(o.learner);
       cider::CheckpointRestore restore(reader);
-      restore.params(ac.store);
+      stage_params(restore, ac.store);
       restore.commit();
     }
     cider::PolicyRunner<float> runner(ac.encoder, ac.policy, ac.store);

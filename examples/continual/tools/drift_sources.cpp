@@ -11,7 +11,7 @@
 
 #include "run_networks.hpp"
 
-#include <cider/data/teacher_cache.hpp>
+#include <cider/algo/teacher_cache.hpp>
 
 #include <cstdio>
 #include <cstdlib>

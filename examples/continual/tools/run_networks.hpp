@@ -6,6 +6,7 @@
 #include <cider/algo/actor_critic.hpp>
 #include <cider/algo/config_json.hpp>
 #include <cider/data/archive_store.hpp>
+#include <cider/data/model_checkpoint.hpp>
 
 #include <algorithm>
 #include <cstdlib>
@@ -43,7 +44,7 @@ struct RunNetworks {
 
   explicit RunNetworks(const std::filesystem::path& run) : store(run / "archives") {
     config = cider::read_json_file(run / "report.json").at("config");
-    cider::detail::read_config(config.at("rlpd").at("model"), "config.rlpd.model", model);
+    cider::read_config(config.at("rlpd").at("model"), "config.rlpd.model", model);
     store.load();
     if (archives().empty()) throw std::invalid_argument(run.string() + ": no archives");
   }
@@ -58,7 +59,7 @@ struct RunNetworks {
 inline void load_learner(Model& m, const std::string& dir) {
   const cider::CheckpointReader reader(dir);
   cider::CheckpointRestore restore(reader);
-  restore.params(m.store);
+  stage_params(restore, m.store);
   restore.commit();
 }
 

@@ -36,10 +36,9 @@ struct ActorCriticConfig {
 
   template <class Self, class Visit>
   static void fields(Self& c, Visit& v) {
-    using detail::Range;
-    v.number("state_features", c.state_features, Range::closed(0, detail::kMaxWidth));  // 0: the state passes through
-    v.number("trunk_features", c.trunk_features, Range::closed(0, detail::kMaxWidth));
-    v.number("image_features", c.image_features, Range::closed(1, detail::kMaxWidth));
+    v.number("state_features", c.state_features, Range::closed(0, kMaxWidth));  // 0: the state passes through
+    v.number("trunk_features", c.trunk_features, Range::closed(0, kMaxWidth));
+    v.number("image_features", c.image_features, Range::closed(1, kMaxWidth));
     v.number("num_masks", c.num_masks, Range::closed(1, 1024));
     v.section("actor", c.actor_trunk);
     v.number("log_std_min", c.log_std_min, Range::closed(-100, 100));
@@ -49,7 +48,7 @@ struct ActorCriticConfig {
     v.section("critic", c.critic_mlp);
     v.number("init_temperature", c.init_temperature, Range::left_open(0, 1e6));
   }
-  void validate(const std::string& where = "ActorCriticConfig") const { detail::check_config(*this, where); }
+  void validate(const std::string& where = "ActorCriticConfig") const { check_config(*this, where); }
 };
 
 template <class T>

@@ -1,12 +1,12 @@
 #pragma once
-// JSON form of the learner and trainer configs, from their field lists (detail/config_fields.hpp).
+// JSON form of the learner and trainer configs, from their field lists (core/config_fields.hpp).
 // Reading starts from the defaults (the paper's settings), overrides the fields present, rejects
 // unknown fields and null, then checks every field's range; writing emits every field, so a run's
 // report records its full configuration.
 
 #include "cider/algo/online_trainer.hpp"
 #include "cider/algo/rlpd.hpp"
-#include "cider/detail/config_reader.hpp"
+#include "cider/core/fields_json.hpp"
 #include "cider/routing/router_json.hpp"
 
 namespace cider {
@@ -43,22 +43,22 @@ inline void config_value_from_json(const json& j, GradientRouter& out, const std
 }
 inline json config_value_to_json(const GradientRouter& r) { return router_to_json(r); }
 
-inline json to_json(const MlpConfig& c) { return detail::write_config(c); }
-inline json to_json(const ActorCriticConfig& c) { return detail::write_config(c); }
-inline json to_json(const RlpdConfig& c) { return detail::write_config(c); }
-inline json to_json(const TrainerConfig& c) { return detail::write_config(c); }
+inline json to_json(const MlpConfig& c) { return write_fields(c); }
+inline json to_json(const ActorCriticConfig& c) { return write_fields(c); }
+inline json to_json(const RlpdConfig& c) { return write_fields(c); }
+inline json to_json(const TrainerConfig& c) { return write_fields(c); }
 
 // The defaults with the fields present in j; `where` names j in errors ("run.json: rlpd").
 inline RlpdConfig rlpd_config_from_json(const json& j, const std::string& where = "rlpd") {
   RlpdConfig c;
-  detail::read_config(j, where, c);
+  read_config(j, where, c);
   c.validate(where);
   return c;
 }
 
 inline TrainerConfig trainer_config_from_json(const json& j, const std::string& where = "trainer") {
   TrainerConfig c;
-  detail::read_config(j, where, c);
+  read_config(j, where, c);
   c.validate(where);
   return c;
 }

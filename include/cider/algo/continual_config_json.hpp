@@ -17,13 +17,13 @@ inline void config_value_from_json(const json& j, TaskSampling& out, const std::
 inline json config_value_to_json(DistillLoss l) { return to_string(l); }
 inline json config_value_to_json(TaskSampling s) { return to_string(s); }
 
-inline json to_json(const ContinualConfig& c) { return detail::write_config(c); }
+inline json to_json(const ContinualConfig& c) { return write_fields(c); }
 
 // `base` with the fields present in j; `source` (the file name, if any) prefixes every error,
 // which names the field's path: "run.json: config.rlpd.adam_beta1: expected a value in [0, 1), found 1".
 inline ContinualConfig continual_config_from_json(const json& j, ContinualConfig base = {}, const std::string& source = "") {
   const std::string path = source.empty() ? "config" : source + ": config";
-  detail::read_config(j, path, base);
+  read_config(j, path, base);
   base.validate(path);
   return base;
 }

@@ -8,7 +8,7 @@
 // Finetune + Replay does to its old tasks).
 
 #include "cider/algo/actor_critic.hpp"
-#include "cider/data/observation_batch.hpp"
+#include "cider/algo/observation_batch.hpp"
 
 namespace cider {
 

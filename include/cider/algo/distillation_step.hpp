@@ -6,9 +6,9 @@
 // without its optimiser step, for a caller that owns the tape and the loss.
 
 #include "cider/algo/actor_critic.hpp"
-#include "cider/data/observation_batch.hpp"
+#include "cider/algo/observation_batch.hpp"
 #include "cider/data/task_sampler.hpp"
-#include "cider/data/teacher_cache.hpp"
+#include "cider/algo/teacher_cache.hpp"
 #include "cider/losses/distill.hpp"
 #include "cider/optim/adam.hpp"
 

@@ -48,7 +48,6 @@ struct ContinualConfig {
 
   template <class Self, class Visit>
   static void fields(Self& c, Visit& v) {
-    using detail::Range;
     v.section("rlpd", c.rlpd);
     v.section("trainer", c.trainer);
     v.section("archive", c.archive);
@@ -58,15 +57,15 @@ struct ContinualConfig {
     v.value("loss", c.loss);
     v.value("sampling", c.sampling);
     v.number("distill_ratio", c.distill_ratio, Range::closed(0, 1000));
-    v.number("distill_batch", c.distill_batch, Range::closed(1, detail::kMaxBatch));
+    v.number("distill_batch", c.distill_batch, Range::closed(1, kMaxBatch));
     v.number("distill_lr", c.distill_adam.lr, AdamConfig::kLr);
-    v.number("scratch_stage", c.scratch_stage, Range::closed(-1, detail::kMaxEpisodes));
+    v.number("scratch_stage", c.scratch_stage, Range::closed(-1, kMaxEpisodes));
     v.value("scratch_every_stage", c.scratch_every_stage);
     v.number("eval_sets", c.eval_sets, Range::closed(1, 1000));
-    v.number("eval_episodes", c.eval_episodes, Range::closed(1, detail::kMaxEpisodes));
+    v.number("eval_episodes", c.eval_episodes, Range::closed(1, kMaxEpisodes));
   }
   void validate(const std::string& where = "ContinualConfig") const {
-    detail::check_config(*this, where);
+    check_config(*this, where);
     distill_adam.validate(where + ".distill_adam");
   }
 };

@@ -9,7 +9,7 @@
 // evaluations, criterion and hand-over stay the trainer's.
 
 #include "cider/algo/learner_checkpoint.hpp"
-#include "cider/detail/config_reader.hpp"
+#include "cider/core/fields_json.hpp"
 #include "cider/detail/seed.hpp"
 #include "cider/eval/evaluate.hpp"
 #include "cider/eval/progress.hpp"
@@ -61,27 +61,26 @@ struct TrainerConfig {
 
   template <class Self, class Visit>
   static void fields(Self& c, Visit& v) {
-    using detail::Range;
-    v.number("demonstrations", c.demonstrations, Range::closed(0, detail::kMaxEpisodes));
-    v.number("max_env_steps", c.max_env_steps, Range::closed(1, detail::kMaxSteps));
+    v.number("demonstrations", c.demonstrations, Range::closed(0, kMaxEpisodes));
+    v.number("max_env_steps", c.max_env_steps, Range::closed(1, kMaxSteps));
     v.number("learner_steps_per_env_step", c.learner_steps_per_env_step, Range::closed(0, 1000));
-    v.number("learning_starts", c.learning_starts, Range::closed(0, detail::kMaxSteps));
-    v.number("eval_interval", c.eval_interval, Range::closed(0, detail::kMaxSteps));
-    v.number("eval_episodes", c.eval_episodes, Range::closed(1, detail::kMaxEpisodes));
+    v.number("learning_starts", c.learning_starts, Range::closed(0, kMaxSteps));
+    v.number("eval_interval", c.eval_interval, Range::closed(0, kMaxSteps));
+    v.number("eval_episodes", c.eval_episodes, Range::closed(1, kMaxEpisodes));
     v.number("success_threshold", c.success_threshold, Range::closed(0, 1));
-    v.number("success_streak", c.success_streak, Range::closed(1, detail::kMaxEpisodes));
+    v.number("success_streak", c.success_streak, Range::closed(1, kMaxEpisodes));
     v.value("stop_on_success", c.stop_on_success);
     v.value("bootstrap_into_takeover", c.bootstrap_into_takeover);
     v.value("restore_best", c.restore_best);
     v.value("restore_best_if_solved", c.restore_best_if_solved);
     v.number("policy_average", c.policy_average, Range::closed(0, 1));
-    v.number("online_capacity", c.online_capacity, Range::closed(1, detail::kMaxCapacity));
-    v.number("demo_capacity", c.demo_capacity, Range::closed(1, detail::kMaxCapacity));
-    v.number("log_interval", c.log_interval, Range::closed(0, detail::kMaxSteps));
+    v.number("online_capacity", c.online_capacity, Range::closed(1, kMaxCapacity));
+    v.number("demo_capacity", c.demo_capacity, Range::closed(1, kMaxCapacity));
+    v.number("log_interval", c.log_interval, Range::closed(0, kMaxSteps));
     v.value("checkpoint_dir", c.checkpoint_dir);
-    v.number("checkpoint_interval", c.checkpoint_interval, Range::closed(1, detail::kMaxSteps));
+    v.number("checkpoint_interval", c.checkpoint_interval, Range::closed(1, kMaxSteps));
   }
-  void validate(const std::string& where = "TrainerConfig") const { detail::check_config(*this, where); }
+  void validate(const std::string& where = "TrainerConfig") const { check_config(*this, where); }
 };
 
 struct EvalPoint {
@@ -89,6 +88,14 @@ struct EvalPoint {
   double success;
 };
 
+// JSON form of an evaluation point: [env_steps, success].
+inline json config_value_to_json(const EvalPoint& p) { return {p.env_steps, p.success}; }
+inline void config_value_from_json(const json& j, EvalPoint& p, const std::string& where) {
+  if (!j.is_array() || j.size() != 2) throw std::runtime_error(where + ": expected [env_steps, success]");
+  p = {json_as<long long>(j[0], where), json_as<double>(j[1], where)};
+}
+
+// The loop's state; its JSON form (fields) goes into checkpoints and stage progress.
 struct TrainerState {
   long long env_steps = 0, episodes = 0, interventions = 0, learner_steps = 0, eval_episodes = 0;
   long long demonstration_transitions = 0;  // the first ones in the demo buffer
@@ -103,58 +110,35 @@ struct TrainerState {
   std::vector<EvalPoint> curve;
   std::deque<int> recent_success;  // last 20 training episodes
   double wall_seconds = 0;
-  RlpdStats last_stats;
+  RlpdStats last_stats;  // not saved
+
+  template <class Self, class Visit>
+  static void fields(Self& s, Visit& v) {
+    v.value("env_steps", s.env_steps);
+    v.value("episodes", s.episodes);
+    v.value("interventions", s.interventions);
+    v.value("learner_steps", s.learner_steps);
+    v.value("eval_episodes", s.eval_episodes);
+    v.value("demonstrations_done", s.demonstrations_done);
+    v.value("demonstration_transitions", s.demonstration_transitions);
+    v.value("solved", s.solved);
+    v.value("solved_at", s.solved_at);
+    v.value("best_success", s.best_success);
+    v.value("best_at", s.best_at);
+    v.value("restored_best", s.restored_best);
+    v.value("next_eval", s.next_eval);
+    v.value("next_checkpoint", s.next_checkpoint);
+    v.value("streak", s.streak);
+    v.value("curve", s.curve);
+    v.value("recent_success", s.recent_success);
+    v.value("wall_seconds", s.wall_seconds);
+  }
 };
 
-// JSON form of the loop's state (checkpoints, stage progress).
-inline json to_json(const TrainerState& state) {
-  json curve = json::array();
-  for (const EvalPoint& p : state.curve) curve.push_back({p.env_steps, p.success});
-  return {{"env_steps", state.env_steps},
-          {"episodes", state.episodes},
-          {"interventions", state.interventions},
-          {"learner_steps", state.learner_steps},
-          {"eval_episodes", state.eval_episodes},
-          {"demonstrations_done", state.demonstrations_done},
-          {"demonstration_transitions", state.demonstration_transitions},
-          {"solved", state.solved},
-          {"solved_at", state.solved_at},
-          {"best_success", state.best_success},
-          {"best_at", state.best_at},
-          {"restored_best", state.restored_best},
-          {"next_eval", state.next_eval},
-          {"next_checkpoint", state.next_checkpoint},
-          {"streak", state.streak},
-          {"curve", curve},
-          {"recent_success", std::vector<int>(state.recent_success.begin(), state.recent_success.end())},
-          {"wall_seconds", state.wall_seconds}};
-}
+inline json to_json(const TrainerState& state) { return write_fields(state); }
 inline TrainerState trainer_state_from_json(const json& j, const std::string& where) {
   TrainerState s;
-  s.env_steps = json_get<long long>(j, "env_steps", where);
-  s.episodes = json_get<long long>(j, "episodes", where);
-  s.interventions = json_get<long long>(j, "interventions", where);
-  s.learner_steps = json_get<long long>(j, "learner_steps", where);
-  s.eval_episodes = json_get<long long>(j, "eval_episodes", where);
-  s.demonstrations_done = json_get<bool>(j, "demonstrations_done", where);
-  s.demonstration_transitions = json_get<long long>(j, "demonstration_transitions", where);
-  s.solved = json_get<bool>(j, "solved", where);
-  s.solved_at = json_get<long long>(j, "solved_at", where);
-  s.best_success = json_get<double>(j, "best_success", where);
-  s.best_at = json_get<long long>(j, "best_at", where);
-  s.restored_best = json_get<bool>(j, "restored_best", where);
-  s.next_eval = json_get<long long>(j, "next_eval", where);
-  s.next_checkpoint = json_get<long long>(j, "next_checkpoint", where);
-  s.streak = json_get<int>(j, "streak", where);
-  const json& curve = json_member(j, "curve", where);
-  if (!curve.is_array()) throw std::runtime_error(where + ": field 'curve': expected an array, found " + curve.type_name());
-  for (std::size_t i = 0; i < curve.size(); ++i) {
-    const std::string at = where + ": field 'curve'[" + std::to_string(i) + "]";
-    if (!curve[i].is_array() || curve[i].size() != 2) throw std::runtime_error(at + ": expected [env_steps, success]");
-    s.curve.push_back({json_as<long long>(curve[i][0], at), json_as<double>(curve[i][1], at)});
-  }
-  for (int v : json_get<std::vector<int>>(j, "recent_success", where)) s.recent_success.push_back(v);
-  s.wall_seconds = json_get<double>(j, "wall_seconds", where);
+  read_record(j, where, s);
   return s;
 }
 
@@ -172,6 +156,8 @@ class EpisodeSource {
   virtual ~EpisodeSource() = default;
   virtual void collect(OnlineTrainer<T>& trainer) = 0;
   virtual void finish(OnlineTrainer<T>& trainer) { (void)trainer; }
+  // Appends the source's own metrics to each progress point (a fleet's per-actor rates).
+  virtual void progress_metrics(std::vector<ProgressMetric>& metrics) { (void)metrics; }
 };
 
 template <class T>
@@ -465,6 +451,7 @@ class OnlineTrainer {
                                        {"y", state_.last_stats.target_mean},
                                        {"y-entropy", state_.last_stats.target_entropy_term}});
     if (extra_metrics_) extra_metrics_(p.metrics);
+    if (source_) source_->progress_metrics(p.metrics);
     p.metrics.push_back({"interventions", double(state_.interventions)});
     p.elapsed_seconds = state_.wall_seconds;
     p.remaining_seconds = per_step * double(std::max(0LL, config_.max_env_steps - state_.env_steps));

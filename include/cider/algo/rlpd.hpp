@@ -10,9 +10,9 @@
 
 #include "cider/algo/actor_critic.hpp"
 #include "cider/data/augment.hpp"
-#include "cider/data/checkpoint.hpp"
+#include "cider/data/model_checkpoint.hpp"
 #include "cider/data/replay_buffer.hpp"
-#include "cider/detail/config_fields.hpp"
+#include "cider/core/config_fields.hpp"
 #include "cider/optim/adam.hpp"
 #include "cider/optim/polyak.hpp"
 
@@ -45,7 +45,6 @@ struct RlpdConfig {
 
   template <class Self, class Visit>
   static void fields(Self& c, Visit& v) {
-    using detail::Range;
     v.section("model", c.model);
     v.number("gamma", c.gamma, Range::closed(0, 1));
     v.number("tau", c.tau, Range::closed(0, 1));
@@ -53,7 +52,7 @@ struct RlpdConfig {
     v.number("adam_beta1", c.adam.beta1, AdamConfig::kBeta);
     v.number("adam_beta2", c.adam.beta2, AdamConfig::kBeta);
     v.number("adam_eps", c.adam.eps, AdamConfig::kEps);
-    v.number("batch_size", c.batch_size, Range::closed(2, detail::kMaxBatch));
+    v.number("batch_size", c.batch_size, Range::closed(2, kMaxBatch));
     v.number("critic_actor_ratio", c.critic_actor_ratio, Range::closed(1, 1000));
     v.number("target_entropy", c.target_entropy, Range::closed(-1e6, 1e6));
     v.value("entropy_backup", c.entropy_backup);
@@ -62,7 +61,7 @@ struct RlpdConfig {
     v.number("threads", c.threads, Range::closed(0, 256));
     v.value("routing", c.routing);
   }
-  void validate(const std::string& where = "RlpdConfig") const { detail::check_config(*this, where); }
+  void validate(const std::string& where = "RlpdConfig") const { check_config(*this, where); }
 };
 
 struct RlpdStats {
@@ -222,10 +221,10 @@ class Rlpd {
     w.meta()["learner_rng"] = rng.str();
   }
   void stage_restore(const CheckpointReader& r, CheckpointRestore& restore) {
-    restore.params(model_.store)
-        .adam(streams::critic, *critic_adam_, model_.store)
-        .adam(streams::actor, *actor_adam_, model_.store)
-        .adam(streams::temperature, *temperature_adam_, model_.store);
+    stage_params(restore, model_.store);
+    stage_adam(restore, streams::critic, *critic_adam_, model_.store);
+    stage_adam(restore, streams::actor, *actor_adam_, model_.store);
+    stage_adam(restore, streams::temperature, *temperature_adam_, model_.store);
     std::mt19937_64 rng;
     std::istringstream in(json_get<std::string>(r.meta(), "learner_rng", "checkpoint meta"));
     in >> rng;

@@ -22,8 +22,9 @@
 // The backward pass rebuilds each chunk's im2col block from the input instead of keeping every
 // chunk (at batch 256 that would be hundreds of MB for a small backbone). Stride-1 convolutions
 // with "same" padding build each tap of col as one contiguous copy of an input channel, stride-2
-// convolutions onto half the (even) size as one contiguous copy of one of its four polyphase
-// components (split once per chunk); other geometries go row by row. Measured on bench_conv's
+// convolutions of kernels above 1 onto half the (even) size as one contiguous copy of one of its
+// four polyphase components (split once per chunk); other geometries, 1x1 stride-2 shortcuts
+// included, go row by row. Measured on bench_conv's
 // backbone (batch 256, one Zen 4 core): the GEMMs take about half of the time; for 16 or 32
 // output channels they run at 100-140 GFLOP/s, because packing the im2col block costs about as
 // much as multiplying it, for 64 and 128 at 180-200. A direct kernel (no im2col block, no
@@ -178,7 +179,9 @@ enum class Im2colPath { same_stride1, polyphase, rows };
 
 inline Im2colPath im2col_path(const Geometry& g) {
   if (g.s == 1 && g.wo == g.w && g.ho == g.h) return Im2colPath::same_stride1;
-  if (g.s == 2 && g.h == 2 * g.ho && g.w == 2 * g.wo) return Im2colPath::polyphase;
+  // A 1x1 kernel reads one component: picking it out row by row moves a quarter of what
+  // splitting all four does (bench_backbone's shortcuts).
+  if (g.s == 2 && g.k > 1 && g.h == 2 * g.ho && g.w == 2 * g.wo) return Im2colPath::polyphase;
   return Im2colPath::rows;
 }
 

@@ -16,10 +16,10 @@
 // hook (Rlpd::set_actor_gradient_hook): grad += 2 lambda / |theta| * sum_t F_t (theta - theta*_t).
 
 #include "cider/data/checkpoint.hpp"
-#include "cider/data/observation_batch.hpp"
+#include "cider/algo/observation_batch.hpp"
 #include "cider/data/replay_buffer.hpp"
 #include "cider/data/task_sampler.hpp"
-#include "cider/detail/config_fields.hpp"
+#include "cider/core/config_fields.hpp"
 #include "cider/nn/encoder.hpp"
 #include "cider/nn/gaussian_policy.hpp"
 #include "cider/routing/gradient_router.hpp"
@@ -35,15 +35,15 @@ struct FisherConfig {
   int batch = 256;
 
   // The ranges, also used where the fields appear under other names ("fisher_batch").
-  static constexpr detail::Range kMinibatches = detail::Range::closed(1, 1e7);
-  static constexpr detail::Range kBatch = detail::Range::closed(1, detail::kMaxBatch);
+  static constexpr Range kMinibatches = Range::closed(1, 1e7);
+  static constexpr Range kBatch = Range::closed(1, kMaxBatch);
 
   template <class Self, class Visit>
   static void fields(Self& c, Visit& v) {
     v.number("minibatches", c.minibatches, kMinibatches);
     v.number("batch", c.batch, kBatch);
   }
-  void validate(const std::string& where = "FisherConfig") const { detail::check_config(*this, where); }
+  void validate(const std::string& where = "FisherConfig") const { check_config(*this, where); }
 };
 
 template <class T>

@@ -35,13 +35,12 @@ struct Td3BcConfig {
 
   template <class Self, class Visit>
   static void fields(Self& c, Visit& v) {
-    using detail::Range;
     v.number("alpha", c.alpha, Range::closed(0, 1e6));
     v.number("policy_noise", c.policy_noise, Range::closed(0, 10));
     v.number("noise_clip", c.noise_clip, Range::closed(0, 10));
     v.number("policy_delay", c.policy_delay, Range::closed(1, 1000));
   }
-  void validate(const std::string& where = "Td3BcConfig") const { detail::check_config(*this, where); }
+  void validate(const std::string& where = "Td3BcConfig") const { check_config(*this, where); }
 };
 
 struct Td3BcStats {

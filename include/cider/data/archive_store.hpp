@@ -12,7 +12,7 @@
 
 #include "cider/data/checkpoint.hpp"
 #include "cider/data/replay_buffer.hpp"
-#include "cider/detail/config_fields.hpp"
+#include "cider/core/config_fields.hpp"
 
 #include <filesystem>
 #include <limits>
@@ -30,10 +30,10 @@ struct ArchiveConfig {
 
   template <class Self, class Visit>
   static void fields(Self& c, Visit& v) {
-    v.number("capacity", c.capacity, detail::Range::closed(0, detail::kMaxCapacity));
-    v.number("capacity_bytes", c.capacity_bytes, detail::Range::closed(0, 1e15));
+    v.number("capacity", c.capacity, Range::closed(0, kMaxCapacity));
+    v.number("capacity_bytes", c.capacity_bytes, Range::closed(0, 1e15));
   }
-  void validate(const std::string& where = "ArchiveConfig") const { detail::check_config(*this, where); }
+  void validate(const std::string& where = "ArchiveConfig") const { check_config(*this, where); }
 };
 
 struct Archive {

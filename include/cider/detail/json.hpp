@@ -56,6 +56,13 @@ template <class>
 inline constexpr bool kIsVector = false;
 template <class E, class A>
 inline constexpr bool kIsVector<std::vector<E, A>> = true;
+
+// Throws "<what>: expected <expected>, found <v, shortened>".
+[[noreturn]] inline void throw_json_type_error(const json& v, const std::string& what, const char* expected) {
+  std::string found = v.dump();
+  if (found.size() > 80) found = found.substr(0, 77) + "...";
+  throw std::runtime_error(what + ": expected " + expected + ", found " + found);
+}
 }  // namespace detail
 
 // `v` converted to V, checking its JSON type and, for integers, the range of V (a number with a
@@ -100,11 +107,7 @@ V json_as(const json& v, const std::string& what) {
       throw std::runtime_error(what + ": " + e.what());
     }
   }
-  if (!ok) {
-    std::string found = v.dump();
-    if (found.size() > 80) found = found.substr(0, 77) + "...";
-    throw std::runtime_error(what + ": expected " + expected + ", found " + found);
-  }
+  if (!ok) detail::throw_json_type_error(v, what, expected);
   return v.get<V>();
 }
 

@@ -53,6 +53,12 @@ inline double std_of(const std::vector<double>& values) {
 struct EvalProtocol {
   int sets = 5;
   int episodes_per_set = 20;
+
+  template <class Self, class Visit>  // core/config_fields.hpp
+  static void fields(Self& p, Visit& v) {
+    v.value("sets", p.sets);
+    v.value("episodes_per_set", p.episodes_per_set);
+  }
 };
 
 // The continual-evaluation matrix S[i][k] for T tasks, i <= k < T, each measured entry holding
@@ -217,6 +223,13 @@ class SuccessMatrix {
 struct LearningCurve {
   std::vector<double> steps;    // strictly increasing, >= 0
   std::vector<double> success;  // in [0, 1], one per step
+
+  template <class Self, class Visit>  // core/config_fields.hpp
+  static void fields(Self& c, Visit& v) {
+    v.value("env_steps", c.steps);
+    v.value("success", c.success);
+  }
+  bool operator==(const LearningCurve& o) const { return steps == o.steps && success == o.success; }
 };
 
 // Checks `curve` (named `name` in errors): non-empty, equal lengths, increasing finite steps, rates.

@@ -4,7 +4,7 @@
 // layer (cider/tools/report_figures.hpp). Derived metrics (A_k, forgetting, LIBERO, forward
 // transfer) are written for readers but recomputed, not read back, when a report is loaded.
 
-#include "cider/detail/json.hpp"
+#include "cider/core/fields_json.hpp"
 #include "cider/eval/metrics.hpp"
 #include "cider/detail/fs.hpp"
 #include "cider/version.hpp"
@@ -51,6 +51,18 @@ struct StageRecord {
   // Env steps of the periodic evaluation whose parameters the stage handed over instead of its
   // last ones (TrainerConfig::restore_best); -1: its last parameters.
   std::int64_t handed_over_at = -1;
+
+  template <class Self, class Visit>  // core/config_fields.hpp; report.json adds the stage's task name
+  static void fields(Self& s, Visit& v) {
+    v.value("learning_curve", s.curve);
+    v.value("step_budget", s.step_budget);
+    v.value("wall_time_s", s.wall_time_s);
+    v.value("env_steps", s.env_steps);
+    v.value("interventions", s.interventions);
+    v.value("evaluation_episodes", s.eval_episodes);
+    v.omit_if("teacher_kl", s.teacher_kl, {});
+    v.omit_if("handed_over_at", s.handed_over_at, std::int64_t(-1));
+  }
 };
 
 // One run of one method on one task sequence.
@@ -68,6 +80,21 @@ struct RunReport {
   // Optional single-task reference curves (task trained from scratch), one per task, for
   // Continual World forward transfer; empty when not measured.
   std::vector<LearningCurve> reference_curves;
+
+  // The stored fields of report.json; the schema, the success matrix and the derived metrics are
+  // written by to_json around them.
+  template <class Self, class Visit>
+  static void fields(Self& r, Visit& v) {
+    v.value("method", r.method);
+    v.optional("label", r.label);  // absent in reports written before labels
+    v.value("library_version", r.library_version);
+    v.value("build", r.build);
+    v.value("seeds", r.seeds);
+    v.value("config", r.config);
+    v.value("tasks", r.task_names);
+    v.value("stages", r.stages);
+    v.omit_if("reference_curves", r.reference_curves, {});
+  }
 };
 
 // Throws std::invalid_argument naming the first inconsistent field of `r`.
@@ -100,14 +127,17 @@ inline void validate(const RunReport& r) {
 
 namespace detail {
 
-inline json curve_to_json(const LearningCurve& c) { return {{"env_steps", c.steps}, {"success", c.success}}; }
+// The header of report.json.
+struct ReportSchema {
+  std::string schema;
+  int schema_version = 0;
 
-inline LearningCurve curve_from_json(const json& j, const std::string& where) {
-  LearningCurve c;
-  c.steps = json_get<std::vector<double>>(j, "env_steps", where);
-  c.success = json_get<std::vector<double>>(j, "success", where);
-  return c;
-}
+  template <class Self, class Visit>
+  static void fields(Self& s, Visit& v) {
+    v.value("schema", s.schema);
+    v.value("schema_version", s.schema_version);
+  }
+};
 
 inline json number_or_null(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 
@@ -171,38 +201,26 @@ inline json to_json(const RunReport& r) {
   json stage_avg = json::array(), stage_std = json::array();
   for (int k = 0; k < done; ++k) stage_avg.push_back(S.stage_average(k)), stage_std.push_back(S.stage_average_std(k));
 
-  json stages = json::array();
+  json j = write_fields(r);
   json totals = {{"wall_time_s", 0.0}, {"env_steps", 0}, {"interventions", 0}, {"evaluation_episodes", 0}};
   for (std::size_t k = 0; k < r.stages.size(); ++k) {
     const StageRecord& s = r.stages[k];
-    stages.push_back({{"task", r.task_names[k]}, {"learning_curve", detail::curve_to_json(s.curve)}, {"step_budget", s.step_budget},
-                      {"wall_time_s", s.wall_time_s}, {"env_steps", s.env_steps}, {"interventions", s.interventions},
-                      {"evaluation_episodes", s.eval_episodes}});
-    if (!s.teacher_kl.empty()) stages.back()["teacher_kl"] = s.teacher_kl;
-    if (s.handed_over_at >= 0) stages.back()["handed_over_at"] = s.handed_over_at;
+    j["stages"][k]["task"] = r.task_names[k];
     totals["wall_time_s"] = totals["wall_time_s"].get<double>() + s.wall_time_s;
     totals["env_steps"] = totals["env_steps"].get<std::int64_t>() + s.env_steps;
     totals["interventions"] = totals["interventions"].get<std::int64_t>() + s.interventions;
     totals["evaluation_episodes"] = totals["evaluation_episodes"].get<std::int64_t>() + s.eval_episodes;
   }
 
-  json j = {{"schema", "cider.run_report"},
-            {"schema_version", 1},
-            {"method", r.method},
-            {"label", r.label},
-            {"library_version", r.library_version},
-            {"build", r.build},
-            {"seeds", r.seeds},
-            {"config", r.config},
-            {"tasks", r.task_names},
-            {"evaluation", {{"sets", S.protocol().sets}, {"episodes_per_set", S.protocol().episodes_per_set}}},
-            {"success_matrix", {{"layout", "rows: task i, columns: stage k, null: not measured (i > k or pending)"},
-                                {"sets", sets}, {"mean", means}, {"std", stds}}},
-            {"completed_stages", done},
-            {"stage_average", stage_avg},
-            {"stage_average_std", stage_std},
-            {"stages", stages},
-            {"totals", totals}};
+  j["schema"] = "cider.run_report";
+  j["schema_version"] = 1;
+  j["evaluation"] = write_fields(S.protocol());
+  j["success_matrix"] = {{"layout", "rows: task i, columns: stage k, null: not measured (i > k or pending)"},
+                         {"sets", sets}, {"mean", means}, {"std", stds}};
+  j["completed_stages"] = done;
+  j["stage_average"] = stage_avg;
+  j["stage_average_std"] = stage_std;
+  j["totals"] = totals;
   if (done == T) {
     j["final_average"] = S.final_average();
     j["final_average_ci"] = detail::interval_to_json(bootstrap_mean_ci(S.stage_average_sets(T - 1)));
@@ -227,14 +245,12 @@ inline json to_json(const RunReport& r) {
     j["libero"] = nullptr;
   }
   if (!r.reference_curves.empty()) {
-    json refs = json::array(), ft = json::array();
-    for (const LearningCurve& c : r.reference_curves) refs.push_back(detail::curve_to_json(c));
+    json ft = json::array();
     std::vector<double> finite;
     for (double v : forward_transfers(r)) {
       ft.push_back(detail::number_or_null(v));
       if (std::isfinite(v)) finite.push_back(v);
     }
-    j["reference_curves"] = refs;
     j["forward_transfer"] = ft;
     j["mean_forward_transfer"] = finite.empty() ? json(nullptr) : json(mean_of(finite));
   }
@@ -244,20 +260,16 @@ inline json to_json(const RunReport& r) {
 // Reads a report written by to_json (derived fields are ignored and recomputed); errors name
 // `where` and the field.
 inline RunReport run_report_from_json(const json& j, const std::string& where = "run report") {
-  const std::string schema = json_get<std::string>(j, "schema", where);
-  if (schema != "cider.run_report") throw std::runtime_error(where + ": field 'schema': expected \"cider.run_report\", found \"" + schema + "\"");
-  const int version = json_get<int>(j, "schema_version", where);
-  if (version != 1) throw std::runtime_error(where + ": field 'schema_version': expected 1, found " + std::to_string(version));
+  detail::ReportSchema header;
+  read_record(j, where, header);
+  if (header.schema != "cider.run_report")
+    throw std::runtime_error(where + ": field 'schema': expected \"cider.run_report\", found \"" + header.schema + "\"");
+  if (header.schema_version != 1)
+    throw std::runtime_error(where + ": field 'schema_version': expected 1, found " + std::to_string(header.schema_version));
   RunReport r;
-  r.method = json_get<std::string>(j, "method", where);
-  if (j.contains("label")) r.label = json_get<std::string>(j, "label", where);
-  r.library_version = json_get<std::string>(j, "library_version", where);
-  r.build = json_member(j, "build", where);
-  r.seeds = json_get<std::vector<std::uint64_t>>(j, "seeds", where);
-  r.config = json_member(j, "config", where);
-  r.task_names = json_get<std::vector<std::string>>(j, "tasks", where);
-  const json& ev = json_member(j, "evaluation", where);
-  const EvalProtocol protocol{json_get<int>(ev, "sets", where + ": evaluation"), json_get<int>(ev, "episodes_per_set", where + ": evaluation")};
+  read_record(j, where, r);
+  EvalProtocol protocol;
+  config_value_from_json(json_member(j, "evaluation", where), protocol, where + ": evaluation");
   const int T = int(r.task_names.size());
   const std::string mwhere = where + ": success_matrix";
   const json& sets = json_member(json_member(j, "success_matrix", where), "sets", mwhere);
@@ -280,28 +292,6 @@ inline RunReport run_report_from_json(const json& j, const std::string& where = 
       }
       detail::with_context(at, [&] { r.success.set(i, k, v); return 0; });
     }
-  }
-  const json& stages = json_member(j, "stages", where);
-  if (!stages.is_array()) throw std::runtime_error(where + ": field 'stages': expected an array");
-  for (std::size_t k = 0; k < stages.size(); ++k) {
-    const std::string at = where + ": stages[" + std::to_string(k) + "]";
-    const json& s = stages[k];
-    StageRecord rec;
-    rec.curve = detail::curve_from_json(json_member(s, "learning_curve", at), at + ".learning_curve");
-    rec.step_budget = json_get<double>(s, "step_budget", at);
-    rec.wall_time_s = json_get<double>(s, "wall_time_s", at);
-    rec.env_steps = json_get<std::int64_t>(s, "env_steps", at);
-    rec.interventions = json_get<std::int64_t>(s, "interventions", at);
-    rec.eval_episodes = json_get<std::int64_t>(s, "evaluation_episodes", at);
-    if (s.contains("teacher_kl")) rec.teacher_kl = json_get<std::vector<double>>(s, "teacher_kl", at);
-    if (s.contains("handed_over_at")) rec.handed_over_at = json_get<std::int64_t>(s, "handed_over_at", at);
-    r.stages.push_back(std::move(rec));
-  }
-  if (j.contains("reference_curves")) {
-    const json& refs = j["reference_curves"];
-    if (!refs.is_array()) throw std::runtime_error(where + ": field 'reference_curves': expected an array");
-    for (std::size_t i = 0; i < refs.size(); ++i)
-      r.reference_curves.push_back(detail::curve_from_json(refs[i], where + ": reference_curves[" + std::to_string(i) + "]"));
   }
   detail::with_context(where, [&] { validate(r); return 0; });
   return r;

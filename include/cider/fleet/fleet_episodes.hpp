@@ -22,6 +22,10 @@
 
 #include <chrono>
 #include <functional>
+#include <map>
+#include <string>
+#include <utility>
+#include <vector>
 
 namespace cider::fleet {
 
@@ -65,6 +69,25 @@ class FleetEpisodes : public EpisodeSource<T> {
     for (long long e = before.episodes; e < now.episodes; ++e) trainer.count_episode(std::nullopt);
   }
 
+  // Per actor since the previous point: env steps of its committed episodes per second
+  // ("actor<id>_env_steps_per_s") and the newest parameter version it acted with
+  // ("actor<id>_version"); then the newest published version ("param_version").
+  void progress_metrics(std::vector<ProgressMetric>& metrics) override {
+    const auto now = std::chrono::steady_clock::now();
+    for (std::uint32_t id : fleet_.actor_ids()) {
+      const std::string name = "actor" + std::to_string(id);
+      const long long steps = fleet_.committed_env_steps(id);
+      const auto last = rates_.find(id);
+      if (last != rates_.end()) {
+        const double seconds = std::chrono::duration<double>(now - last->second.second).count();
+        metrics.push_back({name + "_env_steps_per_s", seconds > 0 ? double(steps - last->second.first) / seconds : 0.0});
+      }
+      metrics.push_back({name + "_version", double(fleet_.acted_version(id))});
+      rates_[id] = {steps, now};
+    }
+    metrics.push_back({"param_version", double(fleet_.stats().version)});
+  }
+
   void finish(OnlineTrainer<T>& trainer) override {
     (void)trainer;
     if (!started_ || finished_) return;
@@ -91,6 +114,7 @@ class FleetEpisodes : public EpisodeSource<T> {
   FleetLearner<T> fleet_;
   FleetActorHooks<T> hooks_;
   bool started_ = false, finished_ = false;
+  std::map<std::uint32_t, std::pair<long long, std::chrono::steady_clock::time_point>> rates_;  // per actor: steps and time at the last point
 };
 
 }  // namespace cider::fleet

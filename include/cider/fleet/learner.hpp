@@ -21,10 +21,12 @@
 // between saves loses nothing an actor was told is safe (the actors keep and resend the rest).
 
 #include "cider/algo/learner_checkpoint.hpp"
+#include "cider/core/fields_json.hpp"
 #include "cider/fleet/episode_staging.hpp"
 #include "cider/fleet/param_blob.hpp"
 #include "cider/fleet/transport.hpp"
 
+#include <algorithm>
 #include <functional>
 #include <map>
 #include <memory>
@@ -75,6 +77,37 @@ struct LearnerStats {
   long long param_sends_dropped = 0;   // actor's queue full or actor gone
   long long zap_denied = 0;
   std::string last_error;
+};
+
+// What a learner's checkpoint holds beside the learner and its buffers (meta "fleet"): the
+// counters and each actor's last stored episode.
+struct FleetCheckpointMeta {
+  struct Actor {
+    std::uint32_t actor = 0;
+    std::uint64_t session = 0;
+    std::int64_t committed_episode = -1;
+
+    template <class Self, class Visit>  // core/config_fields.hpp
+    static void fields(Self& a, Visit& v) {
+      v.value("actor", a.actor);
+      v.value("session", a.session);
+      v.value("committed_episode", a.committed_episode);
+    }
+  };
+  std::vector<Actor> actors;
+  long long episodes = 0, env_steps = 0, demo_transitions = 0, interventions = 0, learner_steps = 0;
+  std::uint64_t version = 0;
+
+  template <class Self, class Visit>
+  static void fields(Self& m, Visit& v) {
+    v.value("actors", m.actors);
+    v.value("episodes", m.episodes);
+    v.value("env_steps", m.env_steps);
+    v.value("demo_transitions", m.demo_transitions);
+    v.value("interventions", m.interventions);
+    v.value("learner_steps", m.learner_steps);
+    v.value("version", m.version);
+  }
 };
 
 template <class T>
@@ -223,16 +256,10 @@ class FleetLearner {
   void save(const std::string& dir) {
     CheckpointWriter w(dir);
     save_learner_and_buffers(w, learner_, online_, demo_);
-    json actors = json::array();
-    for (const auto& [id, rec] : actors_)
-      actors.push_back({{"actor", id}, {"session", rec.session}, {"committed_episode", rec.last_committed}});
-    w.meta()["fleet"] = json{{"actors", actors},
-                             {"episodes", stats_.episodes},
-                             {"env_steps", stats_.env_steps},
-                             {"demo_transitions", stats_.demo_transitions},
-                             {"interventions", stats_.interventions},
-                             {"learner_steps", stats_.learner_steps},
-                             {"version", stats_.version}};
+    FleetCheckpointMeta meta{{}, stats_.episodes, stats_.env_steps, stats_.demo_transitions, stats_.interventions, stats_.learner_steps,
+                             stats_.version};
+    for (const auto& [id, rec] : actors_) meta.actors.push_back({id, rec.session, rec.last_committed});
+    w.meta()["fleet"] = write_fields(meta);
     w.commit();
     for (auto& [id, rec] : actors_) {
       rec.saved_committed = rec.last_committed;
@@ -247,22 +274,16 @@ class FleetLearner {
     CheckpointRestore restore(r);
     stage_restore_learner_and_buffers(r, restore, learner_, online_, demo_);
     const std::string where = "fleet checkpoint " + dir + ": meta.fleet";
-    const json& m = json_member(r.meta(), "fleet", "fleet checkpoint " + dir + ": meta");
-    LearnerStats counts;
-    counts.episodes = json_get<long long>(m, "episodes", where);
-    counts.env_steps = json_get<long long>(m, "env_steps", where);
-    counts.demo_transitions = json_get<long long>(m, "demo_transitions", where);
-    counts.interventions = json_get<long long>(m, "interventions", where);
-    counts.learner_steps = json_get<long long>(m, "learner_steps", where);
-    counts.version = json_get<std::uint64_t>(m, "version", where);
+    FleetCheckpointMeta counts;
+    read_record(json_member(r.meta(), "fleet", "fleet checkpoint " + dir + ": meta"), where, counts);
     if (counts.episodes < 0 || counts.env_steps < 0 || counts.demo_transitions < 0 || counts.interventions < 0 || counts.learner_steps < 0)
       throw CheckpointError(where + ": a negative counter");
     std::map<std::uint32_t, ActorRecord> actors;
-    for (const json& a : json_member(m, "actors", where)) {
-      const std::uint32_t id = json_get<std::uint32_t>(a, "actor", where + ".actors");
+    for (const FleetCheckpointMeta::Actor& a : counts.actors) {
+      const std::uint32_t id = a.actor;
       ActorRecord rec;
-      rec.session = json_get<std::uint64_t>(a, "session", where + ".actors");
-      rec.last_committed = json_get<std::int64_t>(a, "committed_episode", where + ".actors");
+      rec.session = a.session;
+      rec.last_committed = a.committed_episode;
       if (rec.last_committed < -1) throw CheckpointError(where + ".actors: committed_episode below -1 for actor " + std::to_string(id));
       rec.saved_committed = rec.last_committed;
       if (!actors.emplace(id, std::move(rec)).second) throw CheckpointError(where + ".actors: actor " + std::to_string(id) + " listed twice");
@@ -304,6 +325,23 @@ class FleetLearner {
     const auto it = actors_.find(actor);
     return it == actors_.end() ? 0 : it->second.sends_dropped;
   }
+  // Online transitions (env steps) of this actor's episodes committed since this learner started
+  // (stats().env_steps counts them for all actors); 0 for an unknown actor. Not kept by save().
+  long long committed_env_steps(std::uint32_t actor) const {
+    const auto it = actors_.find(actor);
+    return it == actors_.end() ? 0 : it->second.committed_env_steps;
+  }
+  // The newest parameter version this actor acted with in a chunk this learner accepted (0: none yet).
+  std::uint64_t acted_version(std::uint32_t actor) const {
+    const auto it = actors_.find(actor);
+    return it == actors_.end() ? 0 : it->second.acted_version;
+  }
+  // The actors that have said hello to this learner, in increasing id.
+  std::vector<std::uint32_t> actor_ids() const {
+    std::vector<std::uint32_t> ids;
+    for (const auto& [id, rec] : actors_) ids.push_back(id);
+    return ids;
+  }
   long long staged_transitions(std::uint32_t actor) const {
     const auto it = actors_.find(actor);
     return it == actors_.end() ? 0 : it->second.staging.staged_transitions();
@@ -320,6 +358,8 @@ class FleetLearner {
     std::int64_t saved_committed = -1;  // the last one a save() holds
     std::uint64_t reported_version = 0;
     long long sends_dropped = 0;
+    long long committed_env_steps = 0;  // online transitions of the episodes committed by this process
+    std::uint64_t acted_version = 0;    // the newest parameter version of its accepted chunks
   };
 
   void handle(const std::string& routing, const zmq::message_t& body) {
@@ -418,11 +458,14 @@ class FleetLearner {
       return;
     }
     const std::uint32_t actor = b.actor_id;
+    const std::uint64_t acted_with = b.param_version;
     long long policy_steps = 0;
     for (std::uint32_t i = 0; i < b.count; ++i) policy_steps += !(b.flag[i] & flags::demonstration);
     const EpisodeStaging::Outcome outcome = rec.staging.accept(std::move(b), rec.last_committed, config_.max_episode_transitions);
-    if (outcome == EpisodeStaging::Outcome::staged || outcome == EpisodeStaging::Outcome::complete)
+    if (outcome == EpisodeStaging::Outcome::staged || outcome == EpisodeStaging::Outcome::complete) {
       stats_.received_steps += policy_steps;
+      rec.acted_version = std::max(rec.acted_version, acted_with);
+    }
     switch (outcome) {
       case EpisodeStaging::Outcome::staged:
         break;
@@ -441,6 +484,7 @@ class FleetLearner {
         const std::uint64_t episode = rec.staging.episode();
         const CommitCounts c = commit_episode(rec.staging.take(), online_, demo_, config_.bootstrap_into_takeover, obs_, next_obs_);
         rec.last_committed = std::int64_t(episode);
+        rec.committed_env_steps += c.online;
         ++stats_.episodes;
         stats_.env_steps += c.online;
         stats_.demo_transitions += c.demo;

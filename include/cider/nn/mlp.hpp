@@ -2,7 +2,7 @@
 // Multi-layer perceptron: for each hidden width, Linear -> optional LayerNorm -> activation; then
 // an optional output Linear (out = 0 leaves the last hidden layer as the output).
 
-#include "cider/detail/config_fields.hpp"
+#include "cider/core/config_fields.hpp"
 #include "cider/nn/layer_norm.hpp"
 #include "cider/nn/linear.hpp"
 
@@ -41,7 +41,7 @@ struct MlpConfig {
 
   template <class Self, class Visit>
   static void fields(Self& c, Visit& v) {
-    v.number("hidden", c.hidden, detail::Range::closed(1, detail::kMaxWidth));
+    v.number("hidden", c.hidden, Range::closed(1, kMaxWidth));
     v.value("layer_norm", c.layer_norm);
     v.value("activation", c.activation);
   }

@@ -3,7 +3,7 @@
 // the groups in its mask, keeps (m, v) per group, and zeroes those groups' gradients after a step
 // so that the next stream starts from zero.
 
-#include "cider/detail/config_fields.hpp"
+#include "cider/core/config_fields.hpp"
 #include "cider/core/params.hpp"
 
 #include <cmath>
@@ -20,9 +20,9 @@ struct AdamConfig {
   double eps = 1e-8;
 
   // The ranges, also used by the configs that embed an AdamConfig under their own field names.
-  static constexpr detail::Range kLr = detail::Range::left_open(0, 1);
-  static constexpr detail::Range kBeta = detail::Range::right_open(0, 1);
-  static constexpr detail::Range kEps = detail::Range::left_open(0, 1);
+  static constexpr Range kLr = Range::left_open(0, 1);
+  static constexpr Range kBeta = Range::right_open(0, 1);
+  static constexpr Range kEps = Range::left_open(0, 1);
 
   template <class Self, class Visit>
   static void fields(Self& c, Visit& v) {
@@ -31,7 +31,7 @@ struct AdamConfig {
     v.number("beta2", c.beta2, kBeta);
     v.number("eps", c.eps, kEps);
   }
-  void validate(const std::string& where = "AdamConfig") const { detail::check_config(*this, where); }
+  void validate(const std::string& where = "AdamConfig") const { check_config(*this, where); }
 };
 
 template <class T>

@@ -4,7 +4,7 @@
 #else
 #include <cider/core/params.hpp>
 #endif
-#include <cider/data/checkpoint.hpp>
+#include <cider/data/model_checkpoint.hpp>
 #include <cider/version.hpp>
 
 #include <iostream>

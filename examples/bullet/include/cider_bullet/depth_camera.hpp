@@ -1,9 +1,8 @@
 #pragma once
-// A pinhole depth camera that casts one ray per pixel against oriented boxes with an exact slab
-// test (Bullet's rayTest is unreliable at millimetre scale). Output: uint8 range image, row-major,
-// 0 = at `near`, 255 = at or beyond `far` (or nothing hit).
+// A pinhole depth camera that casts one ray per pixel against oriented boxes (camera_rays.hpp).
+// Output: uint8 range image, row-major, 0 = at `near`, 255 = at or beyond `far` (or nothing hit).
 
-#include "cider_bullet/geometry.hpp"
+#include "cider_bullet/camera_rays.hpp"
 
 #include <cstdint>
 #include <vector>
@@ -22,21 +21,21 @@ struct DepthCameraConfig {
   Vec3 eye = Vec3(0.06, -0.10, 0.03);
   Vec3 look_at = Vec3(-0.02, 0.10, -0.05);
   void validate() const;  // throws std::invalid_argument naming the field
+  PinholeGeometry pinhole() const { return {width, height, fov_deg, eye, look_at}; }
 };
 
 class DepthCamera {
  public:
   explicit DepthCamera(const DepthCameraConfig& config);
   // Camera pose in the world (z forward, x right, y down) for a gripper pose.
-  Pose camera_pose(const Pose& gripper) const;
+  Pose camera_pose(const Pose& gripper) const { return rays_.camera_pose(gripper); }
   // Range image; `out` is resized to width*height.
   void render(const Pose& gripper, const Boxes& world_boxes, std::vector<std::uint8_t>& out) const;
   const DepthCameraConfig& config() const { return cfg_; }
 
  private:
   DepthCameraConfig cfg_;
-  Pose mount_;                  // camera in gripper frame
-  std::vector<Vec3> rays_;      // unit directions in the camera frame, row-major
+  PinholeRays rays_;
 };
 
 }  // namespace cider_bullet

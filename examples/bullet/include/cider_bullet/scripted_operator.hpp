@@ -8,7 +8,7 @@
 #include "cider_bullet/task_env.hpp"
 
 #include <cider/core/env.hpp>
-#include <cider/detail/config_fields.hpp>
+#include <cider/core/config_fields.hpp>
 
 #include <deque>
 #include <optional>
@@ -52,19 +52,19 @@ struct OperatorConfig {
   // `always` and `seed` belong to whoever owns the operator.
   template <class Self, class Visit>
   static void fields(Self& c, Visit& v) {
-    using cider::detail::Range;
+    using cider::Range;
     v.number("noise", c.noise, Range::closed(0, 1));
     v.number("demo_noise", c.demo_noise, Range::closed(0, 1));
-    v.number("stall_steps", c.stall_steps, Range::closed(1, cider::detail::kMaxSteps));
+    v.number("stall_steps", c.stall_steps, Range::closed(1, cider::kMaxSteps));
     v.number("stall_distance", c.stall_distance, Range::closed(0, 10));
     v.number("force_limit", c.force_limit, Range::left_open(0, 1e6));
     v.number("workspace_margin", c.workspace_margin, Range::closed(0, 10));
-    v.number("progress_steps", c.progress_steps, Range::closed(1, cider::detail::kMaxSteps));
+    v.number("progress_steps", c.progress_steps, Range::closed(1, cider::kMaxSteps));
     v.number("progress_distance", c.progress_distance, Range::closed(0, 10));
-    v.number("takeover_steps", c.takeover_steps, Range::closed(1, cider::detail::kMaxSteps));
+    v.number("takeover_steps", c.takeover_steps, Range::closed(1, cider::kMaxSteps));
     v.number("hand_back_distance", c.hand_back_distance, Range::closed(0, 10));
   }
-  void validate() const { cider::detail::check_config(*this, "OperatorConfig"); }  // throws std::invalid_argument naming the field
+  void validate() const { cider::check_config(*this, "OperatorConfig"); }  // throws std::invalid_argument naming the field
 };
 
 // How far the held object is from its goal, m: remaining distance along the axis, lateral offset,

@@ -15,11 +15,14 @@
 //   [39, 45) held-object rotation relative to the gripper, two columns, noisy
 //   [45, 48) held-object bounding half extents / 0.1 m
 // Depth mode adds one uint8 camera "wrist_depth" (1 x height x width) instead.
+// RGB mode adds two uint8 colour cameras "wrist_1" and "wrist_2" (3 x height x width each, one on
+// either side of the gripper; see rgb_views) instead.
 //
 // Stepping after the episode ended is allowed (the physics simply continues); the step counter
 // keeps counting and truncated stays true.
 
 #include "cider_bullet/depth_camera.hpp"
+#include "cider_bullet/rgb_camera.hpp"
 #include "cider_bullet/rng.hpp"
 #include "cider_bullet/task_spec.hpp"
 #include "cider_bullet/world.hpp"
@@ -31,11 +34,13 @@
 
 namespace cider_bullet {
 
-enum class ObservationMode { perception, depth };
+enum class ObservationMode { perception, depth, rgb };
 
 struct TaskEnvConfig {
   ObservationMode mode = ObservationMode::perception;
   DepthCameraConfig camera;
+  RgbCameraConfig wrist_1;                                   // RGB mode's views
+  RgbCameraConfig wrist_2 = mirrored_wrist_camera();
   int max_episode_steps = 200;
   double max_linear_speed = 0.05;   // m/s at |action| = 1
   double max_angular_speed = 0.4;   // rad/s at |action| = 1
@@ -90,6 +95,11 @@ class TaskEnv : public cider::Env {
   // Deepest overlap of the held object with the fixture or table (exact box test), m.
   double fixture_penetration() const;
   std::vector<std::uint8_t> depth_image() const;
+  // What the colour cameras see: table, fixture, held object and the visual-only gripper fingers
+  // (gripper_fingers.hpp), painted with the palette of scene_colours.hpp.
+  ColouredBoxes coloured_scene() const;
+  // The wrist_1 and wrist_2 colour images (RgbCamera layout), in any observation mode.
+  std::vector<std::vector<std::uint8_t>> rgb_views() const;
   // Called after every physics substep, across resets (nullptr removes it).
   void set_substep_callback(std::function<void()> callback);
 
@@ -104,6 +114,8 @@ class TaskEnv : public cider::Env {
   TaskSpec spec_;
   TaskEnvConfig cfg_;
   DepthCamera camera_;
+  RgbCamera wrist_1_, wrist_2_;
+  Boxes fingers_;  // gripper frame
   Vec3 held_half_;
   std::unique_ptr<PhysicsWorld> world_;
   Rng rng_;

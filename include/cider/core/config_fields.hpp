@@ -1,15 +1,23 @@
 #pragma once
-// The field lists of the config structs, and the range checks that walk them.
+// Field lists: how a config (or a record a file holds) declares its fields once, and the range
+// checks that walk them. This header needs no JSON; core/fields_json.hpp reads and writes the lists.
 //
-// A config struct declares its fields once, in
-//   template <class Self, class Visit> static void fields(Self& c, Visit& v)
-// calling, in order,
-//   v.number(name, member, range)   a number (or a vector of numbers, each in range)
-//   v.value(name, member)           a bool, string, enum or routing table (no range)
-//   v.section(name, member)         a nested config with its own field list
-//   v.require(ok, what)             a relation between fields ("log_std_min < log_std_max")
-// `name` is the field's JSON name. The JSON reader and writer (algo/config_json.hpp), validate()
-// and the documentation test walk that one list; this header needs no JSON.
+// A struct declares its fields once, in
+//   template <class Self, class Visit> static void fields(Self& s, Visit& v)
+// (Self is the struct or const struct) calling, in order,
+//   v.number(name, member, range)     a number (or a vector of numbers), each in range
+//   v.value(name, member)             any other value: bool, string, enum, routing table, a type
+//                                     with its own config_value_{from,to}_json, a struct with a
+//                                     field list, a vector or deque of these
+//   v.section(name, member)           a nested config with its own field list (a config's sections
+//                                     override field by field and have their ranges checked)
+//   v.optional(name, member)          a value files from older versions may lack: it then keeps
+//                                     the value it had; always written
+//   v.omit_if(name, member, absent)   a value written only when it differs from `absent`, which
+//                                     a file without it reads as
+//   v.require(ok, what)               a relation between fields ("log_std_min < log_std_max")
+// `name` is the field's JSON name. A visitor implements all of these; JSON reading and writing,
+// check_config and the documentation's range table are visitors of the one list.
 
 #include <charconv>
 #include <cmath>
@@ -19,7 +27,7 @@
 #include <utility>
 #include <vector>
 
-namespace cider::detail {
+namespace cider {
 
 // An interval of finite values; either end may be open.
 struct Range {
@@ -55,6 +63,8 @@ inline constexpr double kMaxEpisodes = 1e6;     // episode and evaluation counts
 template <class C>
 void check_config(const C& config, const std::string& path);
 
+namespace detail {
+
 // The visitor behind check_config: throws std::invalid_argument naming the field's path, its
 // range and the value found.
 class RangeCheck {
@@ -71,6 +81,10 @@ class RangeCheck {
   }
   template <class V>
   void value(const char*, const V&) const {}
+  template <class V>
+  void optional(const char*, const V&) const {}
+  template <class V>
+  void omit_if(const char*, const V&, const V&) const {}
   template <class C>
   void section(const char* name, const C& config) const {
     check_config(config, path_ + "." + name);
@@ -91,14 +105,6 @@ class RangeCheck {
   std::string path_;
 };
 
-// Checks every field of `config` (and of its sections) against its range, and its relations;
-// `path` names the config in errors ("run.json: config.rlpd", "RlpdConfig").
-template <class C>
-void check_config(const C& config, const std::string& path) {
-  RangeCheck check(path);
-  C::fields(config, check);
-}
-
 // (JSON path, range) of every numeric field, for the documentation; other fields get "".
 class RangeList {
  public:
@@ -109,6 +115,14 @@ class RangeList {
   }
   template <class V>
   void value(const char* name, const V&) {
+    out_->emplace_back(path_ + name, "");
+  }
+  template <class V>
+  void optional(const char* name, const V&) {
+    out_->emplace_back(path_ + name, "");
+  }
+  template <class V>
+  void omit_if(const char* name, const V&, const V&) {
     out_->emplace_back(path_ + name, "");
   }
   template <class C>
@@ -131,4 +145,15 @@ std::vector<std::pair<std::string, std::string>> config_ranges(const C& config, 
   return out;
 }
 
-}  // namespace cider::detail
+}  // namespace detail
+
+// Checks every field of `config` (and of its sections) against its range, and its relations;
+// `path` names the config in errors ("run.json: config.rlpd", "RlpdConfig"). Throws
+// std::invalid_argument naming the field's path, its range and the value found.
+template <class C>
+void check_config(const C& config, const std::string& path) {
+  detail::RangeCheck check(path);
+  C::fields(config, check);
+}
+
+}  // namespace cider

@@ -11,7 +11,7 @@
 #include "cider/autodiff/fused.hpp"
 #include "cider/autodiff/tape.hpp"
 #include "cider/data/archive_store.hpp"
-#include "cider/data/observation_batch.hpp"
+#include "cider/algo/observation_batch.hpp"
 #include "cider/nn/encoder.hpp"
 #include "cider/nn/gaussian_policy.hpp"
 

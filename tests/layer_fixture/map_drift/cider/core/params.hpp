@@ -1,0 +1,2 @@
+#pragma once
+// Listed in the fixture map.

@@ -1,0 +1,2 @@
+#pragma once
+// Not listed in the fixture map.

@@ -3,7 +3,7 @@
   PYTHONPATH=build/python CIDER_CONTINUAL=build/examples/continual/cider_continual \
       /usr/bin/python3 tests/python/test_module.py
 
-- learning from Python equals the C++ driver's on the same seed, bit for bit (success matrix,
+- learning from Python equals the C++ driver's on the same seed, bit for bit (PointReach and one Bullet stage: success matrix,
   every learner checkpoint tensor, archives, teacher cache), also after an interrupted run resumes;
 - env step semantics (reset reproducible, reward, terminated, truncated, info, the operator);
 - the learner's step, act, save and load;
@@ -149,6 +149,28 @@ class DriverEquality(unittest.TestCase):
         self.assertEqual(len(losses), 1)
         self.assertLess(abs(losses[0]), 1e-4)  # the student starts as the teacher: KL ~ 0
         self.assertEqual(caches[0]["tasks"][0]["mean"].shape[1], 2)
+
+
+@unittest.skipUnless(cider.bullet.available, "this build has no Bullet")
+class BulletDriverEquality(unittest.TestCase):
+    """One Bullet stage (socket insertion, 300 env steps of the quick preset): the module's learner
+    files and success matrix equal the driver's, bit for bit (the module compiles the Bullet tasks
+    again, position-independent)."""
+
+    def test_one_bullet_stage_equals_the_drivers(self):
+        args = ["--suite", "bullet", "--order", "0", "--preset", "quick", "--steps", "300", "--seed", "2"]
+        done = subprocess.run([DRIVER, "run", *args, "--print-config"], capture_output=True, text=True, check=True)
+        config = {k: v for k, v in json.loads(done.stdout).items() if k not in ("suite", "suite_tasks", "order", "extra_clearance_mm")}
+        driver_dir, python_dir = os.path.join(WORK, "bullet-driver"), os.path.join(WORK, "bullet-python")
+        subprocess.run([DRIVER, "run", *args, "--out", driver_dir], capture_output=True, text=True, check=True)
+        loop = cider.Continual([cider.bullet.make("socket_insertion")], config=config, seed=2, run_dir=python_dir)
+        loop.run()
+        loop.write_report(python_dir)
+        self.assertEqual(cider.read_report(python_dir)["success_matrix"], cider.read_report(driver_dir)["success_matrix"])
+        mine, theirs = checkpoint_tensors(os.path.join(python_dir, "learner"))[0], checkpoint_tensors(os.path.join(driver_dir, "learner"))[0]
+        self.assertEqual(sorted(mine), sorted(theirs))
+        for name in mine:
+            self.assertEqual(mine[name], theirs[name], name)
 
 
 class EnvSemantics(unittest.TestCase):

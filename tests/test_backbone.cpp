@@ -24,20 +24,11 @@ using V = Var<double>;
 using Vars = std::vector<V>;
 using test::expect_jacobian;
 using test::random_matrix;
+using test::expect_message;
+using test::invalid_argument_message;
 using Index = Eigen::Index;
 
 namespace {
-
-// The message of the std::invalid_argument that f throws ("" if none).
-template <class F>
-std::string invalid_argument_message(F&& f) {
-  try {
-    f();
-  } catch (const std::invalid_argument& e) {
-    return e.what();
-  }
-  return "";
-}
 
 // The tensor of the store named `name` (in any group).
 template <class T>
@@ -373,37 +364,32 @@ TEST_CASE("bad backbone and encoder configurations throw std::invalid_argument s
     edit(c);
     return invalid_argument_message([&] { Backbone<float>(store, "encoder", "bad", c, rng); });
   };
-  auto expect = [](const std::string& msg, std::initializer_list<const char*> parts) {
-    INFO(msg);
-    CHECK(!msg.empty());
-    for (const char* p : parts) CHECK(msg.find(p) != std::string::npos);
-  };
-  expect(backbone_message([](BackboneConfig& c) { c.stage_channels.clear(); }), {"Backbone 'bad'", "at least one stage"});
-  expect(backbone_message([](BackboneConfig& c) { c.stage_channels = {16, 0}; }), {"Backbone 'bad'", "width must be positive"});
-  expect(backbone_message([](BackboneConfig& c) { c.stage_channels = {16, 20}; }), {"8 GroupNorm groups do not divide width 20"});
-  expect(backbone_message([](BackboneConfig& c) { c.stem_channels = 12; }), {"do not divide width 12"});
-  expect(backbone_message([](BackboneConfig& c) { c.stem_channels = -1; }), {"stem_channels"});
-  expect(backbone_message([](BackboneConfig& c) { c.stem_stride = 3; }), {"stem_stride must be 1 or 2"});
-  expect(backbone_message([](BackboneConfig& c) { c.groups = 0; }), {"groups must be positive"});
-  expect(backbone_message([](BackboneConfig& c) { c.in_channels = 0; }), {"in_channels must be positive"});
+  expect_message(backbone_message([](BackboneConfig& c) { c.stage_channels.clear(); }), {"Backbone 'bad'", "at least one stage"});
+  expect_message(backbone_message([](BackboneConfig& c) { c.stage_channels = {16, 0}; }), {"Backbone 'bad'", "width must be positive"});
+  expect_message(backbone_message([](BackboneConfig& c) { c.stage_channels = {16, 20}; }), {"8 GroupNorm groups do not divide width 20"});
+  expect_message(backbone_message([](BackboneConfig& c) { c.stem_channels = 12; }), {"do not divide width 12"});
+  expect_message(backbone_message([](BackboneConfig& c) { c.stem_channels = -1; }), {"stem_channels"});
+  expect_message(backbone_message([](BackboneConfig& c) { c.stem_stride = 3; }), {"stem_stride must be 1 or 2"});
+  expect_message(backbone_message([](BackboneConfig& c) { c.groups = 0; }), {"groups must be positive"});
+  expect_message(backbone_message([](BackboneConfig& c) { c.in_channels = 0; }), {"in_channels must be positive"});
   CHECK(store.num_values() == 0);  // nothing registered by a configuration that was refused
 
   const Backbone<float> net(store, "encoder", "good", BackboneConfig{}, rng);
   Tape<float> t;
   const Mf gray = Mf::Random(64 * 64, 1);
-  expect(invalid_argument_message([&] { net.forward(t, store, t.view(gray), {1, 64, 64}); }),
+  expect_message(invalid_argument_message([&] { net.forward(t, store, t.view(gray), {1, 64, 64}); }),
          {"Backbone", "1x64x64", "1 channels", "expects 3"});
   const Mf rgb = Mf::Random(3 * 64 * 64, 1);
-  expect(invalid_argument_message([&] { net.forward(t, store, t.view(rgb), {3, 32, 32}); }), {"conv2d", "12288x1", "3x32x32"});
+  expect_message(invalid_argument_message([&] { net.forward(t, store, t.view(rgb), {3, 32, 32}); }), {"conv2d", "12288x1", "3x32x32"});
 
   EncoderConfig ec;
   ec.state_dim = 3;
   ec.backbone = BackboneConfig{};
-  expect(invalid_argument_message([&] { Encoder<float>(store, "enc1", ec, rng); }), {"Encoder", "backbone needs at least one camera"});
+  expect_message(invalid_argument_message([&] { Encoder<float>(store, "enc1", ec, rng); }), {"Encoder", "backbone needs at least one camera"});
   ec.cameras = {CameraSpec{"depth", 1, 16, 16}};
-  expect(invalid_argument_message([&] { Encoder<float>(store, "enc2", ec, rng); }),
+  expect_message(invalid_argument_message([&] { Encoder<float>(store, "enc2", ec, rng); }),
          {"Encoder", "camera 'depth' has 1 channels", "backbone expects 3"});
   ec.cameras = {CameraSpec{"rgb", 3, 16, 16}};
   ec.image_features = 0;
-  expect(invalid_argument_message([&] { Encoder<float>(store, "enc3", ec, rng); }), {"SpatialAdapter 'camera0'", "features"});
+  expect_message(invalid_argument_message([&] { Encoder<float>(store, "enc3", ec, rng); }), {"SpatialAdapter 'camera0'", "features"});
 }

@@ -22,6 +22,8 @@ using V = Var<double>;
 using Vars = std::vector<V>;
 using test::expect_jacobian;
 using test::random_matrix;
+using test::expect_message;
+using test::invalid_argument_message;
 using Index = Eigen::Index;
 
 namespace {
@@ -146,17 +148,6 @@ std::string name(const ConvCase& c) {
   return "images " + c.in.str() + " x " + std::to_string(c.batch) + ", " + std::to_string(c.spec.out_channels) + " filters " +
          std::to_string(c.spec.kernel) + "x" + std::to_string(c.spec.kernel) + ", stride " + std::to_string(c.spec.stride) +
          ", padding " + std::to_string(c.spec.padding);
-}
-
-// The message of the std::invalid_argument that f throws ("" if none).
-template <class F>
-std::string invalid_argument_message(F&& f) {
-  try {
-    f();
-  } catch (const std::invalid_argument& e) {
-    return e.what();
-  }
-  return "";
 }
 
 }  // namespace
@@ -366,29 +357,24 @@ TEST_CASE("bad shapes throw std::invalid_argument naming the op and the shapes")
   const ImageShape s{3, 4, 5};
   const M x = random_matrix(60, 2, 1), w = random_matrix(4, 27, 2), b = random_matrix(4, 1, 3);
   const V xv = t.view(x), wv = t.view(w), bv = t.view(b);
-  auto expect = [](const std::string& msg, std::initializer_list<const char*> parts) {
-    INFO(msg);
-    CHECK(!msg.empty());
-    for (const char* p : parts) CHECK(msg.find(p) != std::string::npos);
-  };
-  expect(invalid_argument_message([&] { conv2d(xv, wv, bv, ImageShape{3, 4, 4}, Conv2dSpec{4, 3, 1, 1}); }),
+  expect_message(invalid_argument_message([&] { conv2d(xv, wv, bv, ImageShape{3, 4, 4}, Conv2dSpec{4, 3, 1, 1}); }),
          {"conv2d", "60x2", "3x4x4"});
-  expect(invalid_argument_message([&] { conv2d(xv, wv, bv, s, Conv2dSpec{4, 5, 1, 1}); }), {"conv2d", "4x27", "4x75"});
-  expect(invalid_argument_message([&] { conv2d(xv, wv, bv, s, Conv2dSpec{5, 3, 1, 1}); }), {"conv2d", "4x27", "5x27"});
-  expect(invalid_argument_message([&] { conv2d(xv, wv, t.view(M(random_matrix(3, 1, 4))), s, Conv2dSpec{4, 3, 1, 1}); }),
+  expect_message(invalid_argument_message([&] { conv2d(xv, wv, bv, s, Conv2dSpec{4, 5, 1, 1}); }), {"conv2d", "4x27", "4x75"});
+  expect_message(invalid_argument_message([&] { conv2d(xv, wv, bv, s, Conv2dSpec{5, 3, 1, 1}); }), {"conv2d", "4x27", "5x27"});
+  expect_message(invalid_argument_message([&] { conv2d(xv, wv, t.view(M(random_matrix(3, 1, 4))), s, Conv2dSpec{4, 3, 1, 1}); }),
          {"conv2d", "bias is 3x1", "4x1"});
-  expect(invalid_argument_message([&] { conv2d(xv, t.view(M(random_matrix(4, 147, 5))), s, Conv2dSpec{4, 7, 1, 0}); }),
+  expect_message(invalid_argument_message([&] { conv2d(xv, t.view(M(random_matrix(4, 147, 5))), s, Conv2dSpec{4, 7, 1, 0}); }),
          {"conv2d", "3x4x5", "kernel 7", "larger than the padded image"});
-  expect(invalid_argument_message([&] { conv2d(xv, wv, s, Conv2dSpec{4, 3, 0, 1}); }), {"conv2d", "stride 0"});
-  expect(invalid_argument_message([&] { conv2d(xv, wv, s, Conv2dSpec{4, 3, 1, -1}); }), {"conv2d", "padding -1"});
+  expect_message(invalid_argument_message([&] { conv2d(xv, wv, s, Conv2dSpec{4, 3, 0, 1}); }), {"conv2d", "stride 0"});
+  expect_message(invalid_argument_message([&] { conv2d(xv, wv, s, Conv2dSpec{4, 3, 1, -1}); }), {"conv2d", "padding -1"});
   const M g = M::Ones(3, 1);
-  expect(invalid_argument_message([&] { group_norm(xv, t.view(g), t.view(g), s, 2); }), {"group_norm", "2 groups", "3x4x5"});
-  expect(invalid_argument_message([&] { group_norm_relu(xv, t.view(b), t.view(b), s, 1); }), {"group_norm_relu", "3x1", "4x1"});
-  expect(invalid_argument_message([&] { group_norm(xv, t.view(g), t.view(g), ImageShape{3, 5, 5}, 1); }),
+  expect_message(invalid_argument_message([&] { group_norm(xv, t.view(g), t.view(g), s, 2); }), {"group_norm", "2 groups", "3x4x5"});
+  expect_message(invalid_argument_message([&] { group_norm_relu(xv, t.view(b), t.view(b), s, 1); }), {"group_norm_relu", "3x1", "4x1"});
+  expect_message(invalid_argument_message([&] { group_norm(xv, t.view(g), t.view(g), ImageShape{3, 5, 5}, 1); }),
          {"group_norm", "60x2", "3x5x5"});
-  expect(invalid_argument_message([&] { avg_pool2d(xv, s, 5, 1); }), {"avg_pool2d", "kernel 5", "3x4x5"});
-  expect(invalid_argument_message([&] { avg_pool2d(xv, ImageShape{2, 4, 5}, 2, 2); }), {"avg_pool2d", "60x2", "2x4x5"});
-  expect(invalid_argument_message([&] { global_avg_pool(xv, ImageShape{0, 4, 5}); }), {"global_avg_pool", "0x4x5"});
+  expect_message(invalid_argument_message([&] { avg_pool2d(xv, s, 5, 1); }), {"avg_pool2d", "kernel 5", "3x4x5"});
+  expect_message(invalid_argument_message([&] { avg_pool2d(xv, ImageShape{2, 4, 5}, 2, 2); }), {"avg_pool2d", "60x2", "2x4x5"});
+  expect_message(invalid_argument_message([&] { global_avg_pool(xv, ImageShape{0, 4, 5}); }), {"global_avg_pool", "0x4x5"});
 }
 
 namespace {

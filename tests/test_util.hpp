@@ -12,8 +12,10 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <initializer_list>
 #include <random>
 #include <set>
+#include <stdexcept>
 #include <string>
 #include <system_error>
 #include <vector>
@@ -58,6 +60,24 @@ std::string error_of(const std::function<void()>& f) {
 }
 
 inline bool contains(const std::string& text, const std::string& part) { return text.find(part) != std::string::npos; }
+
+// The message of the std::invalid_argument that f throws ("" if none).
+template <class F>
+std::string invalid_argument_message(F&& f) {
+  try {
+    f();
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  return "";
+}
+
+// Checks that `message` is not empty and contains every one of `parts`.
+inline void expect_message(const std::string& message, std::initializer_list<const char*> parts) {
+  INFO(message);
+  CHECK(!message.empty());
+  for (const char* p : parts) CHECK(contains(message, p));
+}
 
 inline void write_bytes(const fs::path& file, const std::vector<char>& bytes) {
   std::ofstream out(file, std::ios::binary | std::ios::trunc);

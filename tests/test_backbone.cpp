@@ -54,6 +54,22 @@ void expect_param_jacobian(ParamStore<double>& store, Build&& build, unsigned se
 }
 
 // A small backbone in double: 2-channel images, a stem of 4, stages of 4 and 6 (2 groups).
+// `state_dim` proprio entries and two RGB views ("wrist_1" and `second`, side x side) through one
+// backbone: the default one, or stages of `stages` widths after an 8-wide stem; `features` per
+// view's adapter (0: the default).
+EncoderConfig two_view_config(int state_dim, const char* second, int side, int features = 0, std::vector<int> stages = {}) {
+  EncoderConfig ec;
+  ec.state_dim = state_dim;
+  ec.cameras = {CameraSpec{"wrist_1", 3, side, side}, CameraSpec{second, 3, side, side}};
+  if (features > 0) ec.image_features = features;
+  ec.backbone = BackboneConfig{};
+  if (!stages.empty()) {
+    ec.backbone->stage_channels = std::move(stages);
+    ec.backbone->stem_channels = 8;
+  }
+  return ec;
+}
+
 BackboneConfig small_config() {
   BackboneConfig c;
   c.in_channels = 2;
@@ -191,10 +207,7 @@ TEST_CASE("jacobian: encoder with a backbone under two camera views and proprio"
 TEST_CASE("backbone and encoder: image b alone gives column b of the batch") {
   ParamStore<float> store;
   std::mt19937_64 rng(16);
-  EncoderConfig ec;
-  ec.state_dim = 5;
-  ec.cameras = {CameraSpec{"wrist_1", 3, 32, 32}, CameraSpec{"mock", 3, 32, 32}};
-  ec.backbone = BackboneConfig{};
+  const EncoderConfig ec = two_view_config(5, "mock", 32);
   const Encoder<float> enc(store, "encoder", ec, rng);
   const Index batch = 6;
   const Mf state = Mf::Random(5, batch), im1 = (Mf::Random(3072, batch).array() + 1.f) / 2.f, im2 = Mf::Zero(3072, batch);
@@ -213,13 +226,7 @@ TEST_CASE("backbone and encoder: image b alone gives column b of the batch") {
 TEST_CASE("PolicyRunner acts from camera images through the backbone: batch 1 equals the batched mode") {
   ParamStore<float> store;
   std::mt19937_64 rng(23);
-  EncoderConfig ec;
-  ec.state_dim = 4;
-  ec.cameras = {CameraSpec{"wrist_1", 3, 16, 16}, CameraSpec{"mock", 3, 16, 16}};
-  ec.image_features = 16;
-  ec.backbone = BackboneConfig{};
-  ec.backbone->stage_channels = {8, 16};
-  ec.backbone->stem_channels = 8;
+  const EncoderConfig ec = two_view_config(4, "mock", 16, 16, {8, 16});
   const Encoder<float> enc(store, "encoder", ec, rng);
   PolicyConfig pc;
   pc.trunk.hidden = {16};
@@ -312,13 +319,7 @@ TEST_CASE("an encoder without a backbone is the spatial embedding and projection
 TEST_CASE("encoder with a backbone: forward + backward and batch-1 forward allocate nothing after warm-up") {
   ParamStore<float> store;
   std::mt19937_64 rng(21);
-  EncoderConfig ec;
-  ec.state_dim = 7;
-  ec.cameras = {CameraSpec{"wrist_1", 3, 32, 32}, CameraSpec{"wrist_2", 3, 32, 32}};
-  ec.image_features = 32;
-  ec.backbone = BackboneConfig{};
-  ec.backbone->stage_channels = {8, 16, 16, 32};
-  ec.backbone->stem_channels = 8;
+  const EncoderConfig ec = two_view_config(7, "wrist_2", 32, 32, {8, 16, 16, 32});
   const Encoder<float> enc(store, "encoder", ec, rng);
   const Index batch = 5;
   const Mf state = Mf::Random(7, batch), im1 = Mf::Random(3072, batch), im2 = Mf::Random(3072, batch);

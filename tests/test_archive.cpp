@@ -57,6 +57,27 @@ TEST_CASE("make_archive: reservoir selection of at most capacity transitions fro
   CHECK_THROWS_AS(make_archive("t", {{&online, 301}}, cfg, 1), std::invalid_argument);
 }
 
+TEST_CASE("make_archive: a source kept whole leads the archive in order; the reservoir fills what capacity it leaves") {
+  const ReplayBuffer online = numbered_buffer(300, 0), episodes = numbered_buffer(30, 5000);
+  ArchiveConfig cfg;
+  cfg.capacity = 100;
+  const Archive a = make_archive("t", {{&online, 300}, {&episodes, 30, true}}, cfg, 5);
+  REQUIRE(a.transitions.size() == 100);
+  CHECK(a.source_transitions == 330);
+  for (Eigen::Index i = 0; i < 30; ++i) CHECK(a.transitions.states()(0, i) == 5000 + float(i));
+  std::set<float> rest;
+  for (Eigen::Index i = 30; i < 100; ++i) rest.insert(a.transitions.states()(0, i));
+  CHECK(rest.size() == 70);
+  CHECK(*rest.rbegin() < 300);  // the other 70 come from the online buffer
+  CHECK(a.kept_whole == 30);
+  test::TempDir dir("cider_archive_whole");
+  save_archive(a, dir.path / "a");
+  CHECK(load_archive(dir.path / "a").kept_whole == 30);
+  cfg.capacity = 20;
+  CHECK_THROWS_WITH_AS(make_archive("t", {{&online, 300}, {&episodes, 30, true}}, cfg, 5), doctest::Contains("30 transitions to keep whole"),
+                       std::invalid_argument);
+}
+
 TEST_CASE("archives persist atomically as numpy-readable directories and load back exactly") {
   test::TempDir dir("cider_archive");
   const ReplayBuffer online = numbered_buffer(40, 0);

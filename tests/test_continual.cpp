@@ -208,3 +208,46 @@ TEST_CASE("Finetune+Replay without replay to the actor: the critics learn from t
   CHECK(own_seen[1].second > 0);
   CHECK(own_seen[1].second == all_seen[1].first + all_seen[1].second);  // every online column found
 }
+
+TEST_CASE("archive.policy_episodes: the handed-over policy's deterministic episodes lead the archive whole, the rest is the reservoir's") {
+  test::TempDir dir("cider_continual_policy_episodes");
+  ContinualConfig cfg = small_config(false);
+  cfg.trainer.max_env_steps = 400;
+  cfg.archive.capacity = 300;
+  cfg.archive.policy_episodes = 3;
+  PointReachTasks family(1);
+  const int max_steps = family.envs[0]->max_episode_steps();
+  REQUIRE(3 * max_steps <= 300);
+  InteractiveDistillation<float> method(family.tasks(), cfg, 8, dir.path / "run", nullptr);
+  method.run();  // one stage: the learner is still the policy handed over when the archive was made
+  const ReplayBuffer& archive = method.archives()[0].transitions;
+  CHECK(archive.size() == 300);
+  const ActorCritic<float>& m = method.learner().model();
+  PolicyRunner<float> runner(m.encoder, m.policy, m.store);
+  Env& env = *family.envs[0];
+  Eigen::Index column = 0;
+  for (int e = 0; e < 3; ++e) {
+    Observation o = env.reset(derive_seed(derive_seed(8, seed_streams::stage_policy_episodes, 0), seed_streams::evaluation, std::uint64_t(e)));
+    for (bool done = false; !done; ++column) {
+      REQUIRE(column < archive.size());
+      INFO("episode " << e << ", column " << column);
+      CHECK(archive.states().col(column) == o.state);
+      const Vector action = runner.act(o, true);
+      CHECK(archive.actions().col(column) == action.cwiseMax(-1.f).cwiseMin(1.f));
+      const StepResult s = env.step(action);
+      CHECK(archive.next_states().col(column) == s.observation.state);
+      CHECK(bool(archive.terminated()(column)) == s.terminated);
+      done = s.terminated || s.truncated;
+      o = s.observation;
+    }
+  }
+  CHECK(column < 300);  // the reservoir's selection of the stage's own data fills the rest
+
+  ContinualConfig too_many = cfg;
+  too_many.archive.policy_episodes = 300 / max_steps + 1;
+  PointReachTasks family2(1);
+  CHECK_THROWS_WITH_AS(InteractiveDistillation<float>(family2.tasks(), too_many, 8, dir.path / "too_many", nullptr),
+                       doctest::Contains("may not fit in archive.capacity"), std::invalid_argument);
+  too_many.archive.policy_episodes = -1;
+  CHECK_THROWS_WITH_AS(too_many.validate(), doctest::Contains("policy_episodes"), std::invalid_argument);
+}

@@ -115,6 +115,11 @@ class InteractiveDistillation {
       if (t.env->action_dim() != tasks_[0].env->action_dim() ||
           t.env->observation_spec().state_dim != tasks_[0].env->observation_spec().state_dim)
         throw std::invalid_argument("InteractiveDistillation: task '" + t.name + "' differs in action or observation size");
+      const long long most = (long long)config_.archive.policy_episodes * t.env->max_episode_steps();
+      if (config_.archive.capacity > 0 && most > config_.archive.capacity)
+        throw std::invalid_argument("InteractiveDistillation: archive.policy_episodes = " + std::to_string(config_.archive.policy_episodes) +
+                                    " episodes of up to " + std::to_string(t.env->max_episode_steps()) + " steps of task '" + t.name +
+                                    "' may not fit in archive.capacity = " + std::to_string(config_.archive.capacity));
     }
     learner_ = make_learner(seed_);
   }
@@ -243,7 +248,8 @@ class InteractiveDistillation {
   }
 
   // The stage's archive: its own online transitions (with replay, the buffer starts with old
-  // tasks' transitions, which are skipped) and its demonstrations.
+  // tasks' transitions, which are skipped) and its demonstrations, and the handed-over policy's
+  // episodes kept whole (ArchiveConfig::policy_episodes).
   Archive archive_stage(const std::string& name, OnlineTrainer<T>& trainer, Eigen::Index preloaded, const TrainerState& s,
                         std::size_t k) {
     const ReplayBuffer& online = trainer.online();
@@ -253,8 +259,23 @@ class InteractiveDistillation {
       for (Eigen::Index i = preloaded; i < online.size(); ++i) append_transition(online, i, *own);
     }
     const ReplayBuffer& mine = own ? *own : online;
-    return make_archive(name, {ArchiveSource{&mine, mine.size()}, ArchiveSource{&trainer.demo(), Eigen::Index(s.demonstration_transitions)}},
-                        config_.archive, derive_seed(seed_, seed_streams::stage_archive, k));
+    std::vector<ArchiveSource> sources{{&mine, mine.size()}, {&trainer.demo(), Eigen::Index(s.demonstration_transitions)}};
+    const ReplayBuffer episodes = policy_episodes(k);
+    if (episodes.size() > 0) sources.push_back({&episodes, episodes.size(), true});
+    return make_archive(name, sources, config_.archive, derive_seed(seed_, seed_streams::stage_archive, k));
+  }
+
+  ReplayBuffer policy_episodes(std::size_t k) {
+    Env& env = *tasks_[k].env;
+    const int episodes = config_.archive.policy_episodes;
+    ReplayBuffer out(env.observation_spec(), env.action_dim(), std::max<Eigen::Index>(1, Eigen::Index(episodes) * env.max_episode_steps()));
+    if (episodes == 0) return out;
+    PolicyRunner<T> runner(learner_->model().encoder, learner_->model().policy, learner_->model().store);
+    evaluate(
+        env, [&](const Observation& o) { return Vector(runner.act(o, true).template cast<float>()); }, episodes,
+        derive_seed(seed_, seed_streams::stage_policy_episodes, k),
+        [&](const Observation& o, const Vector&, const StepResult& r) { out.add(o, r.action, r.reward, r.observation, r.terminated, r.truncated, false); });
+    return out;
   }
 
   StageContext<T> context(std::size_t k) { return {k, tasks_, *learner_, archives_, run_dir_, seed_}; }

@@ -27,11 +27,17 @@ inline constexpr int kArchiveSchemaVersion = 1;
 struct ArchiveConfig {
   Eigen::Index capacity = 10000;    // transitions; 0 = unbounded
   std::size_t capacity_bytes = 0;   // 0 = unbounded
+  // Deterministic episodes of the policy handed over at the end of the task's stage, on the task,
+  // archived whole beside the selection from its training data (within the capacity): the states
+  // the kept policy visits, where its behaviour has to be retained.
+  int policy_episodes = 0;
 
   template <class Self, class Visit>
   static void fields(Self& c, Visit& v) {
     v.number("capacity", c.capacity, Range::closed(0, kMaxCapacity));
     v.number("capacity_bytes", c.capacity_bytes, Range::closed(0, 1e15));
+    v.omit_if("policy_episodes", c.policy_episodes, 0);
+    v.require(c.policy_episodes >= 0 && c.policy_episodes <= kMaxEpisodes, "policy_episodes: expected a value in [0, 1e6]");
   }
   void validate(const std::string& where = "ArchiveConfig") const { check_config(*this, where); }
 };
@@ -40,6 +46,7 @@ struct Archive {
   std::string task;
   ReplayBuffer transitions;
   long long source_transitions = 0;  // how many the selection chose from
+  long long kept_whole = 0;          // the first kept_whole transitions are from sources kept whole
 };
 
 inline std::size_t bytes_per_transition(const ObservationSpec& spec, int action_dim) {
@@ -62,19 +69,21 @@ inline void append_transition(const ReplayBuffer& from, Eigen::Index i, ReplayBu
   to.add(obs, from.actions().col(i), from.rewards()(i), next, from.terminated()(i), from.truncated()(i), from.intervened()(i));
 }
 
-// A source of transitions for an archive: a buffer and how many of its first columns to use.
+// A source of transitions for an archive: a buffer and how many of its first columns to use; a
+// source kept `whole` is archived entirely, ahead of the selection from the others.
 struct ArchiveSource {
   const ReplayBuffer* buffer;
   Eigen::Index count;
+  bool whole = false;
 };
 
 // Reservoir-samples the archive of a finished task from its sources (e.g. the online buffer, and
-// the demonstrations at the head of the demo buffer).
+// the demonstrations at the head of the demo buffer) in the capacity that the whole sources leave.
 inline Archive make_archive(const std::string& task, const std::vector<ArchiveSource>& sources, const ArchiveConfig& config,
                             std::uint64_t seed) {
   if (sources.empty()) throw std::invalid_argument("make_archive: no sources");
   const ReplayBuffer& first = *sources.front().buffer;
-  Eigen::Index total = 0;
+  Eigen::Index total = 0, whole = 0;
   for (const ArchiveSource& s : sources) {
     if (s.count < 0 || s.count > s.buffer->size())
       throw std::invalid_argument("make_archive: source count " + std::to_string(s.count) + " outside buffer of size " +
@@ -83,27 +92,36 @@ inline Archive make_archive(const std::string& task, const std::vector<ArchiveSo
         s.buffer->spec().cameras.size() != first.spec().cameras.size())
       throw std::invalid_argument("make_archive: sources differ in observation spec or action size");
     total += s.count;
+    if (s.whole) whole += s.count;
   }
   Eigen::Index capacity = config.capacity > 0 ? config.capacity : total;
   if (config.capacity_bytes > 0)
     capacity = std::min<Eigen::Index>(capacity, Eigen::Index(config.capacity_bytes / bytes_per_transition(first.spec(), first.action_dim())));
   capacity = std::min(capacity, total);
   if (capacity <= 0) throw std::invalid_argument("make_archive: the archive of '" + task + "' would be empty");
-  // Algorithm R over the concatenated sources: reservoir[j] holds (source, index).
+  if (whole > capacity)
+    throw std::invalid_argument("make_archive: " + std::to_string(whole) + " transitions to keep whole in an archive of capacity " +
+                                std::to_string(capacity));
+  Archive a{task, ReplayBuffer(first.spec(), first.action_dim(), capacity), total};
+  for (const ArchiveSource& s : sources)
+    if (s.whole)
+      for (Eigen::Index i = 0; i < s.count; ++i) append_transition(*s.buffer, i, a.transitions);
+  a.kept_whole = whole;
+  // Algorithm R over the other sources, concatenated: reservoir[j] holds (source, index).
+  const Eigen::Index selected = capacity - whole;
   std::vector<std::pair<std::size_t, Eigen::Index>> reservoir;
-  reservoir.reserve(std::size_t(capacity));
+  reservoir.reserve(std::size_t(selected));
   std::mt19937_64 rng(seed);
   Eigen::Index seen = 0;
   for (std::size_t s = 0; s < sources.size(); ++s)
-    for (Eigen::Index i = 0; i < sources[s].count; ++i, ++seen) {
-      if (seen < capacity) {
+    for (Eigen::Index i = 0; i < sources[s].count && !sources[s].whole; ++i, ++seen) {
+      if (seen < selected) {
         reservoir.emplace_back(s, i);
       } else {
         const Eigen::Index j = std::uniform_int_distribution<Eigen::Index>(0, seen)(rng);
-        if (j < capacity) reservoir[std::size_t(j)] = {s, i};
+        if (j < selected) reservoir[std::size_t(j)] = {s, i};
       }
     }
-  Archive a{task, ReplayBuffer(first.spec(), first.action_dim(), capacity), total};
   for (const auto& [s, i] : reservoir) append_transition(*sources[s].buffer, i, a.transitions);
   return a;
 }
@@ -143,6 +161,10 @@ inline void save_archive(const Archive& a, const std::filesystem::path& dir) {
               {"count", a.transitions.size()},
               {"source_transitions", a.source_transitions},
               {"selection", "reservoir (uniform random subset)"}};
+  if (a.kept_whole > 0) {
+    w.meta()["kept_whole"] = a.kept_whole;
+    w.meta()["selection"] = "the first kept_whole whole (the handed-over policy's episodes), then a reservoir (uniform random subset)";
+  }
   w.commit();
 }
 
@@ -166,6 +188,10 @@ inline Archive load_archive(const std::filesystem::path& dir) {
                              std::to_string(count));
   Archive a{json_get<std::string>(m, "task", where), ReplayBuffer(spec, action_dim, Eigen::Index(count)),
             json_get<long long>(m, "source_transitions", where)};
+  if (m.contains("kept_whole")) a.kept_whole = json_get<long long>(m, "kept_whole", where);
+  if (a.kept_whole < 0 || a.kept_whole > count)
+    throw std::runtime_error(where + ": field 'kept_whole': expected a value in [0, count = " + std::to_string(count) + "], found " +
+                             std::to_string(a.kept_whole));
   CheckpointRestore restore(r);
   a.transitions.stage_restore(r, restore, "");
   restore.commit();

@@ -25,8 +25,10 @@ namespace seed_streams {
 // One online training run (OnlineTrainer): episodes, demonstrations, evaluations, exploration.
 constexpr std::uint64_t demonstration = 1, training = 2, evaluation = 3, policy = 4, learner = 5;
 // InteractiveDistillation, per stage k: the stage's trainer, its archive's selection, the fresh
-// initialisation of a from-scratch stage, the distillation sampler.
-constexpr std::uint64_t stage_trainer = 55, stage_archive = 66, stage_initialisation = 77, distillation_sampler = 88;
+// initialisation of a from-scratch stage, the distillation sampler, the handed-over policy's
+// archived episodes.
+constexpr std::uint64_t stage_trainer = 55, stage_archive = 66, stage_initialisation = 77, distillation_sampler = 88,
+                        stage_policy_episodes = 110;
 // Finetune+EWC: the Fisher estimate's minibatches after stage k.
 constexpr std::uint64_t ewc_fisher = 131;
 // Offline baselines: Sequential BC's minibatches, TD3+BC's noise, DisCoRL's sampler (per stage) and

@@ -18,9 +18,10 @@ struct EvalResult {
 };
 
 // act(observation) -> action (e.g. the deterministic mode of a PolicyRunner). Episode i starts
-// from derive_seed(seed, evaluation, i).
-template <class Act>
-EvalResult evaluate(Env& env, Act&& act, int episodes, std::uint64_t seed) {
+// from derive_seed(seed, evaluation, i). on_step(observation, action, step result) sees every
+// step (e.g. to record the episodes).
+template <class Act, class OnStep>
+EvalResult evaluate(Env& env, Act&& act, int episodes, std::uint64_t seed, OnStep&& on_step) {
   if (episodes <= 0) throw std::invalid_argument("evaluate: episodes must be positive");
   Operator* saved = env.get_operator();
   env.set_operator(nullptr);
@@ -32,7 +33,9 @@ EvalResult evaluate(Env& env, Act&& act, int episodes, std::uint64_t seed) {
       int steps = 0;
       bool success = false;
       for (bool done = false; !done;) {
-        const StepResult s = env.step(act(obs));
+        const Vector action = act(obs);
+        const StepResult s = env.step(action);
+        on_step(obs, action, s);
         ret += s.reward;
         ++steps;
         success = success || s.success;
@@ -52,6 +55,11 @@ EvalResult evaluate(Env& env, Act&& act, int episodes, std::uint64_t seed) {
   r.mean_return /= r.episodes;
   r.mean_length /= r.episodes;
   return r;
+}
+
+template <class Act>
+EvalResult evaluate(Env& env, Act&& act, int episodes, std::uint64_t seed) {
+  return evaluate(env, act, episodes, seed, [](const Observation&, const Vector&, const StepResult&) {});
 }
 
 // Success rates of `act` on one task over `sets` evaluation sets of `episodes` episodes each

@@ -82,35 +82,40 @@ TEST_CASE("on three conflicting PointReach tasks Finetune forgets and Interactiv
 
 TEST_CASE("an interrupted continual run resumes after its last completed stage and continues identically") {
   test::TempDir dir("cider_continual_resume");
-  ContinualConfig cfg = small_config(true);
-  cfg.trainer.max_env_steps = 600;
-  std::vector<StageResult> straight;
-  {
+  for (const bool anchored : {false, true}) {  // the teacher's targets rebuilt, or kept from the earlier stages
+    INFO("distill_targets_at_hand_over: " << anchored);
+    ContinualConfig cfg = small_config(true);
+    cfg.trainer.max_env_steps = 600;
+    cfg.distill_targets_at_hand_over = anchored;
+    const std::filesystem::path root = dir.path / (anchored ? "anchored" : "latest");
+    std::vector<StageResult> straight;
+    {
+      PointReachTasks family(3);
+      InteractiveDistillation<float> method(family.tasks(), cfg, 4, root / "straight", nullptr);
+      straight = method.run();
+    }
+    {
+      PointReachTasks family(3);
+      auto two = family.tasks();
+      two.pop_back();  // the run "stops" after two stages
+      InteractiveDistillation<float> method(two, cfg, 4, root / "interrupted", nullptr);
+      method.run();
+    }
     PointReachTasks family(3);
-    InteractiveDistillation<float> method(family.tasks(), cfg, 4, dir.path / "straight", nullptr);
-    straight = method.run();
+    InteractiveDistillation<float> resumed(family.tasks(), cfg, 4, root / "interrupted", nullptr);
+    const auto& results = resumed.run();
+    REQUIRE(results.size() == 3);
+    CHECK(resumed.archives().size() == 3);
+    for (std::size_t k = 0; k < 3; ++k) {
+      INFO("stage " << k);
+      CHECK(results[k].training.env_steps == straight[k].training.env_steps);
+      CHECK(results[k].eval_sets == straight[k].eval_sets);
+      CHECK(results[k].distill_updates == straight[k].distill_updates);
+      CHECK(results[k].teacher_kl == straight[k].teacher_kl);
+    }
+    InteractiveDistillation<float> wrong_seed(family.tasks(), cfg, 5, root / "interrupted", nullptr);
+    CHECK_THROWS_WITH_AS(wrong_seed.run(), doctest::Contains("another seed"), std::runtime_error);
   }
-  {
-    PointReachTasks family(3);
-    auto two = family.tasks();
-    two.pop_back();  // the run "stops" after two stages
-    InteractiveDistillation<float> method(two, cfg, 4, dir.path / "interrupted", nullptr);
-    method.run();
-  }
-  PointReachTasks family(3);
-  InteractiveDistillation<float> resumed(family.tasks(), cfg, 4, dir.path / "interrupted", nullptr);
-  const auto& results = resumed.run();
-  REQUIRE(results.size() == 3);
-  CHECK(resumed.archives().size() == 3);
-  for (std::size_t k = 0; k < 3; ++k) {
-    INFO("stage " << k);
-    CHECK(results[k].training.env_steps == straight[k].training.env_steps);
-    CHECK(results[k].eval_sets == straight[k].eval_sets);
-    CHECK(results[k].distill_updates == straight[k].distill_updates);
-    CHECK(results[k].teacher_kl == straight[k].teacher_kl);
-  }
-  InteractiveDistillation<float> wrong_seed(family.tasks(), cfg, 5, dir.path / "interrupted", nullptr);
-  CHECK_THROWS_WITH_AS(wrong_seed.run(), doctest::Contains("another seed"), std::runtime_error);
 }
 
 TEST_CASE("Finetune+Replay mixes every old transition into the replay buffer; scratch restarts the policy") {
@@ -250,4 +255,32 @@ TEST_CASE("archive.policy_episodes: the handed-over policy's deterministic episo
                        doctest::Contains("may not fit in archive.capacity"), std::invalid_argument);
   too_many.archive.policy_episodes = -1;
   CHECK_THROWS_WITH_AS(too_many.validate(), doctest::Contains("policy_episodes"), std::invalid_argument);
+}
+
+TEST_CASE("distill_targets_at_hand_over: each task's targets stay those of the policy that handed it over; by default the teacher is the previous stage's policy") {
+  test::TempDir dir("cider_continual_anchored");
+  for (const bool anchored : {false, true}) {
+    ContinualConfig cfg = small_config(true);
+    cfg.trainer.max_env_steps = 300;
+    cfg.trainer.stop_on_success = false;
+    cfg.distill_targets_at_hand_over = anchored;
+    PointReachTasks family(3);
+    InteractiveDistillation<float> method(family.tasks(), cfg, 9, dir.path / (anchored ? "anchored" : "latest"), nullptr);
+    std::vector<std::vector<Matrix<float>>> means;  // per stage k >= 1: the cached targets of tasks < k
+    StageHooks<float> hooks;
+    hooks.before_stage = [&](InteractiveDistillation<float>& m, std::size_t k) {
+      if (k == 0) return;
+      const auto& retention = dynamic_cast<const TeacherDistillation<float>&>(*m.method().retention);
+      std::vector<Matrix<float>> stage;
+      for (const auto& t : retention.teacher_cache().tasks()) stage.push_back(t.mean);
+      means.push_back(stage);
+    };
+    method.set_hooks(hooks);
+    method.run();
+    REQUIRE(means.size() == 2);
+    REQUIRE(means[0].size() == 1);
+    REQUIRE(means[1].size() == 2);
+    INFO("anchored: " << anchored);
+    CHECK((means[1][0] == means[0][0]) == anchored);
+  }
 }

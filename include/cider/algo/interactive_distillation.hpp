@@ -40,6 +40,7 @@ struct ContinualConfig {
   TaskSampling sampling = TaskSampling::Balanced;
   double distill_ratio = 1.0;  // u_ID / u_RL
   int distill_batch = 256;
+  bool distill_targets_at_hand_over = false;  // see TeacherDistillation (false: the paper's teacher, the previous stage's policy)
   AdamConfig distill_adam{3e-4, 0.9, 0.999, 1e-8};
   int scratch_stage = -1;      // stage (0-based) whose policy starts from scratch; -1: always continue
   bool scratch_every_stage = false;  // independent single-task learners (experts from scratch)
@@ -59,6 +60,7 @@ struct ContinualConfig {
     v.number("distill_ratio", c.distill_ratio, Range::closed(0, 1000));
     v.number("distill_batch", c.distill_batch, Range::closed(1, kMaxBatch));
     v.number("distill_lr", c.distill_adam.lr, AdamConfig::kLr);
+    v.omit_if("distill_targets_at_hand_over", c.distill_targets_at_hand_over, false);
     v.number("scratch_stage", c.scratch_stage, Range::closed(-1, kMaxEpisodes));
     v.value("scratch_every_stage", c.scratch_every_stage);
     v.number("eval_sets", c.eval_sets, Range::closed(1, 1000));
@@ -145,7 +147,7 @@ class InteractiveDistillation {
 
   static ContinualMethod<T> method_from_config(const ContinualConfig& c) {
     ContinualMethod<T> m;
-    if (c.distill) m.retention = std::make_shared<TeacherDistillation<T>>(c.loss, c.sampling, c.distill_batch);
+    if (c.distill) m.retention = std::make_shared<TeacherDistillation<T>>(c.loss, c.sampling, c.distill_batch, c.distill_targets_at_hand_over);
     if (c.replay_old) m.replay = std::make_shared<ArchiveReplay>(c.replay_to_actor);
     return m;
   }

@@ -41,15 +41,20 @@ class TeacherCache {
   void build(const Encoder<T>& encoder, const GaussianPolicy<T>& policy, const ParamStore<T>& store,
              const std::vector<Archive>& archives, std::uint64_t hash, Eigen::Index chunk = 1024) {
     tasks_.clear();
+    for (const Archive& a : archives) append(encoder, policy, store, a, hash, chunk);
+  }
+
+  // Adds the teacher's outputs on one more archive, keeping the earlier tasks' (which may come
+  // from earlier teachers); `hash` then identifies the cache by its newest teacher.
+  void append(const Encoder<T>& encoder, const GaussianPolicy<T>& policy, const ParamStore<T>& store, const Archive& archive,
+              std::uint64_t hash, Eigen::Index chunk = 1024) {
     hash_ = hash;
-    for (const Archive& a : archives) {
-      Task task{Matrix<T>(policy.action_dim(), a.transitions.size()), Matrix<T>(policy.action_dim(), a.transitions.size())};
-      for_each_chunk(encoder, policy, store, a.transitions, chunk, batch_, [&](Tape<T>&, const GaussianParams<T>& p, Eigen::Index start) {
-        task.mean.middleCols(start, p.mean.cols()) = p.mean.value();
-        task.log_std.middleCols(start, p.mean.cols()) = p.log_std.value();
-      });
-      tasks_.push_back(std::move(task));
-    }
+    Task task{Matrix<T>(policy.action_dim(), archive.transitions.size()), Matrix<T>(policy.action_dim(), archive.transitions.size())};
+    for_each_chunk(encoder, policy, store, archive.transitions, chunk, batch_, [&](Tape<T>&, const GaussianParams<T>& p, Eigen::Index start) {
+      task.mean.middleCols(start, p.mean.cols()) = p.mean.value();
+      task.log_std.middleCols(start, p.mean.cols()) = p.log_std.value();
+    });
+    tasks_.push_back(std::move(task));
   }
 
   // How far a policy has moved from the cached teacher: for each archive, the mean over its
@@ -94,12 +99,24 @@ class TeacherCache {
   // tensors do not have the archives' shapes (action_dim x size) or hold NaN or Inf is corrupt:
   // CheckpointError.
   bool load(const std::filesystem::path& dir, std::uint64_t hash, const std::vector<Archive>& archives) {
+    return load(dir, &hash, archives);
+  }
+
+  // The same for a cache built by any teacher.
+  bool load_any_teacher(const std::filesystem::path& dir, const std::vector<Archive>& archives) { return load(dir, nullptr, archives); }
+
+  const std::vector<Task>& tasks() const { return tasks_; }
+  std::uint64_t hash() const { return hash_; }
+
+ private:
+  bool load(const std::filesystem::path& dir, const std::uint64_t* hash, const std::vector<Archive>& archives) {
     if (!std::filesystem::exists(dir / "manifest.json")) return false;
     const CheckpointReader r(dir);
     const std::string where = (dir / "manifest.json").string() + ": meta";
     if (json_get<std::string>(r.meta(), "kind", where) != "cider.teacher_cache")
       throw std::runtime_error(where + ": kind is not 'cider.teacher_cache'");
-    if (json_get<std::string>(r.meta(), "teacher_hash", where) != detail::checksum_string(hash)) return false;
+    const std::string saved_hash = json_get<std::string>(r.meta(), "teacher_hash", where);
+    if (hash && saved_hash != detail::checksum_string(*hash)) return false;
     const auto sizes = json_get<std::vector<long long>>(r.meta(), "sizes", where);
     if (sizes.size() != archives.size()) return false;
     for (std::size_t i = 0; i < sizes.size(); ++i)
@@ -118,14 +135,10 @@ class TeacherCache {
       loaded.push_back(std::move(t));
     }
     tasks_ = std::move(loaded);
-    hash_ = hash;
+    hash_ = hash ? *hash : 0;  // any teacher's: unknown until append() names the newest
     return true;
   }
 
-  const std::vector<Task>& tasks() const { return tasks_; }
-  std::uint64_t hash() const { return hash_; }
-
- private:
   std::vector<Task> tasks_;
   std::uint64_t hash_ = 0;
   ObservationBatch<T> batch_;

@@ -5,7 +5,10 @@
 // resumed stage reuses them). Each update draws a batch of archived states with a TaskSampler
 // (balanced over tasks, or in proportion to their sizes) and compares the student's outputs with
 // the teacher's. batch_loss() is the extension point for a new retention loss; the default is the
-// configured DistillLoss (reverse KL in the paper).
+// configured DistillLoss (reverse KL in the paper). With `targets_at_hand_over`, each task's
+// targets are instead the outputs of the policy handed over at the end of that task's stage, kept
+// for every later stage (the cache grows by one task per stage), so that one stage's drift is not
+// the next stage's target.
 
 #include "cider/algo/continual_method.hpp"
 #include "cider/algo/distillation_step.hpp"
@@ -19,8 +22,9 @@ namespace cider {
 template <class T>
 class TeacherDistillation : public RetentionObjective<T> {
  public:
-  explicit TeacherDistillation(DistillLoss loss = DistillLoss::ReverseKL, TaskSampling sampling = TaskSampling::Balanced, int batch = 256)
-      : loss_(loss), sampling_(sampling), batch_(batch) {
+  explicit TeacherDistillation(DistillLoss loss = DistillLoss::ReverseKL, TaskSampling sampling = TaskSampling::Balanced, int batch = 256,
+                               bool targets_at_hand_over = false)
+      : loss_(loss), sampling_(sampling), batch_(batch), targets_at_hand_over_(targets_at_hand_over) {
     if (batch < 1) throw std::invalid_argument("TeacherDistillation: batch must be positive, got " + std::to_string(batch));
   }
 
@@ -28,8 +32,19 @@ class TeacherDistillation : public RetentionObjective<T> {
     const ActorCritic<T>& m = ctx.learner.model();
     const std::uint64_t hash = parameter_hash(m.store, {groups::encoder, groups::actor});
     const auto cache_dir = ctx.run_dir / "teacher_cache";
-    if (!cache_.load(cache_dir, hash, ctx.archives.archives())) {
-      cache_.build(m.encoder, m.policy, m.store, ctx.archives.archives(), hash);
+    const std::vector<Archive>& archives = ctx.archives.archives();
+    if (!cache_.load(cache_dir, hash, archives)) {
+      if (targets_at_hand_over_ && archives.size() > 1) {
+        // The previous stage's cache holds the earlier tasks' targets; the current policy is the
+        // one handed over by the task just archived.
+        const std::vector<Archive> earlier(archives.begin(), archives.end() - 1);
+        if (!cache_.load_any_teacher(cache_dir, earlier))
+          throw std::runtime_error(cache_dir.string() + ": the previous stage's teacher cache is missing or does not match the archives; " +
+                                   "the targets of the tasks before '" + archives.back().task + "' cannot be rebuilt");
+        cache_.append(m.encoder, m.policy, m.store, archives.back(), hash);
+      } else {
+        cache_.build(m.encoder, m.policy, m.store, archives, hash);
+      }
       cache_.save(cache_dir);
     }
     std::vector<long long> sizes;
@@ -66,6 +81,7 @@ class TeacherDistillation : public RetentionObjective<T> {
   DistillLoss loss_;
   TaskSampling sampling_;
   Eigen::Index batch_;
+  bool targets_at_hand_over_;
   TeacherCache<T> cache_;
   std::unique_ptr<TaskSampler> sampler_;
   const ArchiveStore* archives_ = nullptr;

@@ -29,8 +29,9 @@ find_package(nlohmann_json 3 REQUIRED)
 # The library: header-only, C++17, no architecture flags. One target per layer group, each linking
 # the one below (scripts/check_layers.py checks that headers include only downward):
 #   cider::core       detail/ core/ autodiff/ nn/ optim/ routing/ losses/
-#   cider::rl         data/ env/ eval/ algo/ (the learners, archives, reports as numbers)
-#   cider::baselines  baselines/ (Finetune+EWC, TD3+BC, the offline methods)
+#   cider::rl         data/ env/ eval/ algo/ continual/ (the learners, archives, reports as numbers,
+#                     the continual loop and its methods)
+#   cider::baselines  baselines/ (TD3+BC, the offline methods)
 #   cider::tools      tools/ (SVG pictures and Markdown from reports), testing/ (task fixtures)
 #   cider::cider      all of them
 add_library(cider_core INTERFACE)

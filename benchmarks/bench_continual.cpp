@@ -3,7 +3,7 @@
 // per draw, so the update must not slow down as tasks accumulate. And the teacher-cache build
 // time per archived state.
 //   ./build/benchmarks/bench_continual --benchmark_repetitions=3
-#include "cider/algo/interactive_distillation.hpp"
+#include "cider/continual/distillation_step.hpp"
 
 #include <benchmark/benchmark.h>
 
@@ -32,7 +32,7 @@ std::vector<Archive> synthetic_archives(int count) {
   return out;
 }
 
-// Mirrors InteractiveDistillation::distill_update on synthetic archives and cached outputs.
+// Mirrors ContinualLoop::retention_update on synthetic archives and cached outputs.
 void BM_DistillUpdateVsArchives(benchmark::State& state) {
   const int tasks = int(state.range(0));
   const std::vector<Archive> archives = synthetic_archives(tasks);

@@ -1,10 +1,12 @@
-// The distillation update as the continual loop runs it: InteractiveDistillation::distill_update()
+// The distillation update as the continual loop runs it: ContinualLoop::retention_update()
 // inside stage 2 of a CIDER run on two PointReach tasks (paper networks, distillation batch 256),
-// through whatever the loop calls (today the RetentionObjective, TeacherDistillation). It only
-// uses API that the code before the composition refactor (d0c6cc1) had too, so the same file
-// builds against both trees for a side-by-side (docs/performance.md).
+// through whatever the loop calls (today the RetentionObjective, TeacherDistillation). For a
+// side-by-side with an older tree (docs/performance.md), build that tree's copy of this file: the
+// same measurement through the API it had (InteractiveDistillation::distill_update before the
+// continual layer, issue 33).
 //   bench_distill_stage [updates per repetition = 2000] [repetitions = 7]
-#include "cider/algo/interactive_distillation.hpp"
+#include "cider/continual/continual_loop.hpp"
+#include "cider/continual/methods.hpp"
 #include "cider/env/point_reach.hpp"
 
 #include <algorithm>
@@ -26,7 +28,8 @@ int main(int argc, char** argv) {
   }
   PointReach env0{point_reach_task(0, 2)}, env1{point_reach_task(1, 2)};
   PointReachOperator op0{env0, 100}, op1{env1, 100};
-  ContinualConfig cfg;  // the paper's networks and distillation batch
+  ContinualConfig cfg;  // the paper's networks
+  const TeacherDistillationConfig distillation;  // the paper's distillation batch
   cfg.trainer.max_env_steps = 400;
   cfg.trainer.demonstrations = 2;
   cfg.trainer.eval_interval = 0;
@@ -40,14 +43,14 @@ int main(int argc, char** argv) {
   std::vector<double> per_update_us;
   double sink = 0;
   {
-    InteractiveDistillation<float> run({{"reach0", &env0, &op0}, {"reach1", &env1, &op1}}, cfg, 1, dir, nullptr);
+    ContinualLoop<float> run({{"reach0", &env0, &op0}, {"reach1", &env1, &op1}}, methods::cider<float>(distillation), cfg, 1, dir, nullptr);
     StageHooks<float> hooks;
-    hooks.before_stage = [&](InteractiveDistillation<float>& m, std::size_t stage) {
+    hooks.before_stage = [&](ContinualLoop<float>& m, std::size_t stage) {
       if (stage != 1) return;
-      for (int i = 0; i < 200; ++i) sink += m.distill_update();  // warm-up: the tape's and Adam's buffers
+      for (int i = 0; i < 200; ++i) sink += m.retention_update();  // warm-up: the tape's and Adam's buffers
       for (int r = 0; r < repetitions; ++r) {
         const auto t0 = std::chrono::steady_clock::now();
-        for (int i = 0; i < updates; ++i) sink += m.distill_update();
+        for (int i = 0; i < updates; ++i) sink += m.retention_update();
         per_update_us.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count() / updates);
       }
     };
@@ -58,6 +61,6 @@ int main(int argc, char** argv) {
   std::vector<double> sorted = per_update_us;
   std::sort(sorted.begin(), sorted.end());
   std::printf("distill_update (stage 2, batch %d): median %.2f us, min %.2f us, max %.2f us over %d x %d updates (loss sum %.3g)\n",
-              cfg.distill_batch, sorted[sorted.size() / 2], sorted.front(), sorted.back(), repetitions, updates, sink);
+              distillation.batch, sorted[sorted.size() / 2], sorted.front(), sorted.back(), repetitions, updates, sink);
   return 0;
 }

@@ -1,7 +1,9 @@
 // libFuzzer harness: JSON configuration files through the readers the driver uses
-// (read_json_file, continual_config_from_json) and the section and router readers. An accepted
+// (read_json_file, continual_config_from_json, read_config of the retention part's config) and the
+// section and router readers. An accepted
 // config must validate and must survive to_json and a re-read unchanged.
-#include "cider/algo/continual_config_json.hpp"
+#include "cider/continual/continual_config_json.hpp"
+#include "cider/continual/teacher_distillation.hpp"
 #include "fuzz_input.hpp"
 
 using namespace cider;
@@ -49,6 +51,17 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
           return c;
         },
         [](const ContinualConfig& c) { return to_json(c); }, "ContinualConfig");
+  });
+  refusals_allowed([&] {
+    check_round_trip(
+        j,
+        [](const json& in) {
+          TeacherDistillationConfig c;
+          read_config(in, "config.json: config", c);
+          c.validate();
+          return c;
+        },
+        [](const TeacherDistillationConfig& c) { return write_fields(c); }, "TeacherDistillationConfig");
   });
   refusals_allowed([&] {
     check_round_trip(j, [](const json& in) { return rlpd_config_from_json(in, "config.json: rlpd"); },

@@ -1,7 +1,8 @@
 // Writes the seed corpora: valid inputs for every harness, made from the fixtures, into
 // <out>/<harness>/ (fuzz/corpus in the repository; re-run after a format change):
 //   fuzz_make_seeds fuzz/corpus
-#include "cider/algo/continual_config_json.hpp"
+#include "cider/continual/continual_config_json.hpp"
+#include "cider/continual/teacher_distillation.hpp"
 #include "fixtures.hpp"
 #include "fuzz_input.hpp"
 
@@ -89,8 +90,9 @@ int main(int argc, char** argv) {
   write_seed(root / "fuzz_config", "continual-full", to_json(c).dump(2));
   write_seed(root / "fuzz_config", "continual-partial",
              R"({"rlpd": {"gamma": 0.95, "model": {"actor": {"hidden": [64, 64]}}, "routing": "both"},)"
-             R"( "trainer": {"max_env_steps": 2000, "checkpoint_dir": "ckpt"}, "archive": {"capacity": 0},)"
-             R"( "distill_ratio": 0.5, "loss": "forward_kl", "sampling": "proportional"})");
+             R"( "trainer": {"max_env_steps": 2000, "checkpoint_dir": "ckpt"}, "archive": {"capacity": 0}, "scratch_stage": 1})");
+  write_seed(root / "fuzz_config", "teacher-distillation", write_fields(TeacherDistillationConfig{}).dump(2));
+  write_seed(root / "fuzz_config", "teacher-distillation-partial", R"({"distill_ratio": 0.5, "loss": "forward_kl", "sampling": "proportional"})");
   write_seed(root / "fuzz_config", "rlpd", to_json(c.rlpd).dump(2));
   write_seed(root / "fuzz_config", "trainer", to_json(c.trainer).dump(2));
   write_seed(root / "fuzz_config", "router", R"({"critic": ["encoder", "critic"], "actor": ["actor"], "distill": ["actor"]})");

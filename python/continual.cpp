@@ -1,12 +1,12 @@
-// cider.Continual: the CIDER stage loop (cider/algo/interactive_distillation.hpp) over envs made
-// by cider.bullet.make / cider.point_reach.make, with the driver's JSON config as a dict; its
-// report as a dict, its success matrix as a numpy array, and report.json with the pictures.
+// cider.Continual: the continual stage loop (cider/continual/continual_loop.hpp) running one of the
+// driver's online methods (CIDER by default) over envs made by cider.bullet.make /
+// cider.point_reach.make, with the driver's JSON config as a dict; its report as a dict, its
+// success matrix as a numpy array, and report.json with the pictures.
 
 #include "continual_handle.hpp"
 #include "convert.hpp"
 
-#include "cider/algo/continual_config_json.hpp"
-#include "cider/algo/continual_report.hpp"
+#include "cider/continual/continual_report.hpp"
 #include "cider/tools/report_figures.hpp"
 
 #include <pybind11/functional.h>
@@ -42,11 +42,12 @@ class PythonProgress : public cider::ProgressSink {
   bool verbose_;
 };
 
-// The suites' settings the driver applies before its --config (target entropy, BC weight, the
-// preset: presets.hpp), from the first task's suite, with the dict's fields over them. An "operator" section (the driver
-// config's) must match the tasks' own operator rules, which cider.bullet.make sets.
-cider::ContinualConfig continual_config(const std::vector<EnvHandle>& envs, const std::string& preset, const py::handle& config,
-                                        cider::json& operator_settings) {
+// The settings the driver applies before its --config (the suite's target entropy and BC weight,
+// from the first task's suite; the preset: presets.hpp; the method's: online_methods.hpp), with
+// the dict's fields over them, its "ewc" and "offline" sections into `baselines`. An "operator"
+// section (the driver config's) must match the tasks' own operator rules, which cider.bullet.make sets.
+RunConfig continual_config(const std::vector<EnvHandle>& envs, const std::string& preset, const OnlineMethod& method,
+                           const py::handle& config, BaselineOptions& baselines, cider::json& operator_settings) {
   if (envs.empty()) throw std::invalid_argument("Continual: tasks is empty, expected a list of envs (cider.bullet.make, cider.point_reach.make)");
   const SuiteInfo& info = envs.front().suite_info();
   operator_settings = info.operator_settings;
@@ -57,34 +58,44 @@ cider::ContinualConfig continual_config(const std::vector<EnvHandle>& envs, cons
                                   "; give other rules to cider.bullet.make(..., operator_rules=...)");
     j.erase("operator");
   }
-  cider::ContinualConfig base;
-  base.rlpd.target_entropy = info.target_entropy;
-  base.rlpd.bc_weight = info.bc_weight;
+  RunConfig base;
+  base.loop.rlpd.target_entropy = info.target_entropy;
+  base.loop.rlpd.bc_weight = info.bc_weight;
   base = config_errors_as_value_errors([&] { return with_preset(base, info.presets(preset)); });
-  return config_errors_as_value_errors([&] { return cider::continual_config_from_json(j, base); });
+  if (preset == "quick") baselines = quick_baseline_options();
+  method.configure(base, baselines);
+  return config_errors_as_value_errors([&] {
+    baselines = take_baseline_options(j, baselines, "");
+    return run_config_from_json(j, base);
+  });
 }
 
-py::dict stage_dict(const cider::StageResult& r) {
-  return py::dict(py::arg("task") = r.task, py::arg("training") = from_json(cider::to_json(r.training)), py::arg("eval_sets") = r.eval_sets,
-                  py::arg("distill_updates") = r.distill_updates, py::arg("last_distill_loss") = r.last_distill_loss,
-                  py::arg("teacher_kl") = r.teacher_kl, py::arg("wall_seconds") = r.wall_seconds);
-}
+// The stage's fields under their JSON names (those of the run directory's progress).
+py::dict stage_dict(const cider::StageResult& r) { return py::dict(from_json(cider::write_fields(r))); }
 
 }  // namespace
 
 ContinualHandle::ContinualHandle(std::vector<EnvHandle> envs, const std::string& preset, const py::handle& config, std::uint64_t seed,
                                  const std::string& run_dir, std::string method, bool verbose)
     : envs_(std::move(envs)), seed_(seed), method_(std::move(method)) {
-  config_ = continual_config(envs_, preset, config, operator_settings_);
+  const OnlineMethod* online = find_online_method(method_);
+  if (!online)
+    throw py::value_error("Continual: method '" + method_ + "' is not one of " + online_method_names() +
+                          " (the offline methods run in cider_continual)");
+  config_ = continual_config(envs_, preset, *online, config, baselines_, operator_settings_);
   std::vector<cider::ContinualTask> tasks;
   for (const EnvHandle& e : envs_) tasks.push_back(e.task());
   progress_ = std::make_unique<PythonProgress>(verbose);
-  loop_ = std::make_unique<cider::InteractiveDistillation<float>>(tasks, config_, seed, run_dir, progress_.get());
-  cider::StageHooks<float> hooks;
-  hooks.before_stage = [this](cider::InteractiveDistillation<float>&, std::size_t k) {
+  MethodRun run = online->build(config_, baselines_);
+  loop_ = std::make_unique<cider::ContinualLoop<float>>(tasks, std::move(run.method), config_.loop, seed, run_dir, progress_.get());
+  cider::StageHooks<float> hooks;  // the method's observers, then the Python callbacks
+  hooks.before_stage = [this, inner = std::move(run.hooks.before_stage)](cider::ContinualLoop<float>& loop, std::size_t k) {
+    if (inner) inner(loop, k);
     if (before_stage) before_stage(k);
   };
-  hooks.after_training = [this](cider::InteractiveDistillation<float>&, std::size_t k, cider::OnlineTrainer<float>&) {
+  hooks.after_training = [this, inner = std::move(run.hooks.after_training)](cider::ContinualLoop<float>& loop, std::size_t k,
+                                                                             cider::OnlineTrainer<float>& trainer) {
+    if (inner) inner(loop, k, trainer);
     if (after_training) after_training(k);
   };
   loop_->set_hooks(std::move(hooks));
@@ -92,7 +103,8 @@ ContinualHandle::ContinualHandle(std::vector<EnvHandle> envs, const std::string&
 ContinualHandle::~ContinualHandle() = default;
 
 cider::json ContinualHandle::config_json() const {
-  cider::json j = cider::to_json(config_);
+  cider::json j = to_json(config_);
+  j.update(find_online_method(method_)->recorded_options(baselines_));
   if (!operator_settings_.is_null()) j["operator"] = operator_settings_;
   return j;
 }
@@ -100,16 +112,17 @@ cider::json ContinualHandle::config_json() const {
 cider::RunReport ContinualHandle::report() const {
   std::vector<std::string> names;
   for (const cider::ContinualTask& t : loop_->tasks()) names.push_back(t.name);
-  return cider::make_run_report(method_, config_json(), seed_, names, loop_->results(), config_.eval_sets, config_.eval_episodes,
-                                double(config_.trainer.max_env_steps));
+  return cider::make_run_report(method_, config_json(), seed_, names, loop_->results(), config_.loop.eval_sets, config_.loop.eval_episodes,
+                                double(config_.loop.trainer.max_env_steps));
 }
 
 void bind_continual(py::module_& m) {
   py::class_<ContinualHandle>(m, "Continual",
-                              "The continual stage loop (CIDER by default) over `tasks`, in that order. config: a dict with the "
-                              "driver's --config fields (rlpd, trainer, archive, distill, distill_ratio, ...; `cider_continual run "
+                              "The continual stage loop running `method` (as --method: cider, finetune, replay, ewc or experts) "
+                              "over `tasks`, in that order. config: a dict with the "
+                              "driver's --config fields (rlpd, trainer, archive, distill_ratio, ewc, ...; `cider_continual run "
                               "--print-config` prints them all) over the paper's defaults with the suite's target entropy and BC "
-                              "weight and the driver's preset ('paper' or 'quick', as --preset). After every stage the learner, archives and progress are saved under run_dir; a new "
+                              "weight, the driver's preset ('paper' or 'quick', as --preset) and the method's settings. After every stage the learner, archives and progress are saved under run_dir; a new "
                               "Continual on the same run_dir and seed resumes after the last completed stage.")
       .def(py::init([](const std::vector<EnvHandle>& tasks, const std::string& preset, const py::object& config, std::uint64_t seed,
                        const std::string& run_dir, const std::string& method, bool verbose) {
@@ -124,14 +137,14 @@ void bind_continual(py::module_& m) {
              return stages;
            },
            "Runs (or resumes) every stage; returns one dict per stage. Ctrl-C stops at the next progress point.")
-      .def("distill_update", [](ContinualHandle& h) { return h.loop().distill_update(); },
+      .def("distill_update", [](ContinualHandle& h) { return h.loop().retention_update(); },
            "One update of the retention objective (in a before_stage callback of a stage k > 0); returns its loss.")
       .def("evaluate_task", [](ContinualHandle& h, std::size_t i) {
              if (i >= h.loop().tasks().size()) throw py::index_error("evaluate_task: no task " + std::to_string(i));
              return h.loop().evaluate_task(i);
            }, py::arg("task"), "The current policy's deterministic success rate on task `task`, one value per evaluation set.")
       .def_property_readonly("learner", [](ContinualHandle& h) {
-             cider::InteractiveDistillation<float>* loop = &h.loop();
+             cider::ContinualLoop<float>* loop = &h.loop();
              return LearnerHandle([loop]() -> cider::Rlpd<float>& { return loop->learner(); });
            }, py::keep_alive<0, 1>(), "The loop's learner (act, parameters, parameter_hash, save).")
       .def_property_readonly("completed_stages", [](ContinualHandle& h) { return h.loop().results().size(); })

@@ -5,7 +5,7 @@
 #include "continual_handle.hpp"
 #include "convert.hpp"
 
-#include "cider/algo/teacher_distillation.hpp"
+#include "cider/continual/teacher_distillation.hpp"
 #include "cider/data/archive_store.hpp"
 
 #include <pybind11/stl.h>
@@ -66,7 +66,7 @@ py::list archive_snapshots(const cider::ArchiveStore& store) {
   return list;
 }
 
-py::object teacher_cache_snapshot(const cider::InteractiveDistillation<float>& loop) {
+py::object teacher_cache_snapshot(const cider::ContinualLoop<float>& loop) {
   const auto* distillation = dynamic_cast<const cider::TeacherDistillation<float>*>(loop.method().retention.get());
   if (!distillation || distillation->teacher_cache().tasks().empty()) return py::none();
   const cider::TeacherCache<float>& cache = distillation->teacher_cache();

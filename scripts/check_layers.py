@@ -44,10 +44,11 @@ LAYERS = {
     "data": (5, "cider_rl"),
     "env": (6, "cider_rl"), "eval": (6, "cider_rl"),
     "algo": (7, "cider_rl"),
-    "baselines": (8, "cider_baselines"), "fleet": (8, "cider_fleet"),
-    "tools": (9, "cider_tools"), "testing": (9, "cider_tools"),
+    "continual": (8, "cider_rl"),
+    "baselines": (9, "cider_baselines"), "fleet": (9, "cider_fleet"),
+    "tools": (10, "cider_tools"), "testing": (10, "cider_tools"),
 }
-UMBRELLA, UMBRELLA_TARGET, UMBRELLA_TOP = "cider.hpp", "cider", "algo"
+UMBRELLA, UMBRELLA_TARGET, UMBRELLA_TOP = "cider.hpp", "cider", "continual"
 # Targets of CMakeLists.txt that hold no headers: flags for the project's own binaries.
 NOT_LAYER_TARGETS = {"cider_warnings", "cider_local_flags"}
 # Include prefix (or exact name) -> the imported CMake target that provides it.

@@ -111,7 +111,7 @@ cider_layer_fixture_test(check_refuses_peer_include peer
 cider_layer_fixture_test(check_refuses_tools_including_fleet target_fleet
   "tools/svg\\.hpp:4: #include \"cider/fleet/transport\\.hpp\": target rule: tools/ is in cider::tools, which does not link cider::fleet")
 cider_layer_fixture_test(check_refuses_testing_including_baselines target_baselines
-  "testing/tasks\\.hpp:4: #include \"cider/baselines/ewc\\.hpp\": target rule: testing/ is in cider::tools, which does not link cider::baselines")
+  "testing/tasks\\.hpp:4: #include \"cider/baselines/td3bc\\.hpp\": target rule: testing/ is in cider::tools, which does not link cider::baselines")
 cider_layer_fixture_test(check_refuses_zeromq_outside_fleet target_zeromq
   "algo/learner\\.hpp:4: #include <zmq\\.hpp>: target rule: algo/ is in cider::rl, which does not link cppzmq")
 cider_layer_fixture_test(check_refuses_cmake_drift cmake_drift

@@ -1,6 +1,6 @@
 #include <doctest/doctest.h>
 
-#include "cider/baselines/ewc.hpp"
+#include "cider/continual/methods.hpp"
 #include "cider/baselines/expert_run.hpp"
 #include "cider/baselines/offline.hpp"
 #include "cider/baselines/offline_report.hpp"
@@ -455,14 +455,16 @@ TEST_CASE("bad baseline configurations are refused with errors that say what is 
   CHECK_THROWS_WITH_AS(DisCoRL<float>(family.tasks(), data, {}, DisCoRlConfig{}, 1, nullptr), doctest::Contains("0 experts for 2 tasks"),
                        std::invalid_argument);
 
-  CHECK_THROWS_WITH_AS(EwcRegulariser<float>(nullptr), doctest::Contains("no penalty"), std::invalid_argument);
+  EwcConfig bad_ewc;
+  bad_ewc.lambda = -1;
+  CHECK_THROWS_WITH_AS(EwcRegulariser<float>{bad_ewc}, doctest::Contains("EwcConfig.lambda"), std::invalid_argument);
 }
 
 namespace {
-ContinualMethod<float> ewc_method(std::shared_ptr<EwcPenalty<float>> penalty) {
-  ContinualMethod<float> m;
-  m.regulariser = std::make_shared<EwcRegulariser<float>>(std::move(penalty));
-  return m;
+// Finetune+EWC (methods::ewc) and its regulariser, to inspect the penalty.
+std::pair<ContinualMethod<float>, const EwcRegulariser<float>*> ewc_method() {
+  ContinualMethod<float> m = methods::ewc<float>();
+  return {m, dynamic_cast<const EwcRegulariser<float>*>(m.regulariser.get())};
 }
 
 ContinualConfig small_continual() {
@@ -472,7 +474,6 @@ ContinualConfig small_continual() {
   c.trainer.eval_interval = 250;
   c.trainer.eval_episodes = 20;
   c.trainer.log_interval = 0;
-  c.distill = false;
   c.eval_sets = 2;
   c.eval_episodes = 20;
   return c;
@@ -514,7 +515,7 @@ TEST_CASE("every baseline runs end to end on two conflicting PointReach tasks") 
   ec.scratch_every_stage = true;
   ec.archive.capacity = 0;
   auto experts = std::make_shared<std::vector<PolicySnapshot<float>>>();
-  InteractiveDistillation<float> expert_run(family.tasks(), ec, seed, dir / "experts", nullptr);
+  ContinualLoop<float> expert_run(family.tasks(), methods::finetune<float>(), ec, seed, dir / "experts", nullptr);
   expert_run.set_hooks(expert_snapshot_hooks(experts));
   const auto& ex = expert_run.run();
   const std::vector<Archive>& datasets = expert_run.archives().archives();
@@ -529,15 +530,17 @@ TEST_CASE("every baseline runs end to end on two conflicting PointReach tasks") 
   clock = std::chrono::steady_clock::now();
   VectorX<float> anchor0;
   {
-    auto first = std::make_shared<EwcPenalty<float>>(1.0);
-    InteractiveDistillation<float> ewc_run({family.tasks()[0]}, ewc_method(first), small_continual(), seed, dir / "ewc", nullptr);
+    const auto [method, regulariser] = ewc_method();
+    const EwcPenalty<float>* first = &regulariser->penalty();
+    ContinualLoop<float> ewc_run({family.tasks()[0]}, method, small_continual(), seed, dir / "ewc", nullptr);
     ewc_run.run();
     REQUIRE(first->tasks() == 1);
     anchor0 = first->anchor(0);
     CHECK(first->last_value() == 0.0);  // nothing to consolidate during the first task
   }
-  auto penalty = std::make_shared<EwcPenalty<float>>(1.0);
-  InteractiveDistillation<float> ewc_run(family.tasks(), ewc_method(penalty), small_continual(), seed, dir / "ewc", nullptr);
+  const auto [method, regulariser] = ewc_method();
+  const EwcPenalty<float>* penalty = &regulariser->penalty();
+  ContinualLoop<float> ewc_run(family.tasks(), method, small_continual(), seed, dir / "ewc", nullptr);
   const auto& ewc = ewc_run.run();
   MESSAGE("finetune+ewc" << matrix_string(ewc) << " (" << seconds_since(clock) << " s; final penalty " << penalty->last_value() << ")");
   REQUIRE(penalty->tasks() == 2);
@@ -596,7 +599,7 @@ TEST_CASE("an experts run's directory loads back as the offline baselines' data;
   ec.scratch_every_stage = true;
   ec.archive.capacity = 0;
   auto experts = std::make_shared<std::vector<PolicySnapshot<float>>>();
-  InteractiveDistillation<float> run(family.tasks(), ec, 4, dir / "run", nullptr);
+  ContinualLoop<float> run(family.tasks(), methods::finetune<float>(), ec, 4, dir / "run", nullptr);
   run.set_hooks(expert_snapshot_hooks(experts));
   run.run();
 

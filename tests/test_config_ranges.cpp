@@ -3,7 +3,8 @@
 #include <doctest/doctest.h>
 
 #include "../examples/continual/baseline_options.hpp"  // the driver's "ewc" and "offline" sections
-#include "cider/algo/continual_config_json.hpp"
+#include "../examples/continual/run_config.hpp"        // the driver's configuration: the loop's and the parts'
+#include "cider/continual/continual_config_json.hpp"
 #include "test_util.hpp"
 
 #include <cmath>
@@ -27,8 +28,20 @@ std::string any_error(const std::function<void()>& f) {
   return "";
 }
 
+// The driver's configuration holds every field of the loop's ContinualConfig and of the parts' configs.
 std::string continual_error(const json& j) {
-  return any_error([&] { continual_config_from_json(j, {}, "run.json"); });
+  return any_error([&] { run_config_from_json(j, {}, "run.json"); });
+}
+
+// Each edit of a default C makes validate() throw naming the edit's field.
+template <class C>
+void check_validate_refuses(const std::vector<std::pair<const char*, std::function<void(C&)>>>& edits) {
+  for (const auto& [field, edit] : edits) {
+    CAPTURE(field);
+    C c;
+    edit(c);
+    CHECK(contains(error_of<std::invalid_argument>([&] { c.validate(); }), field));
+  }
 }
 
 // Calls f(path, leaf) for every field of j below the sections ("rlpd.model.num_masks", ...); the
@@ -83,15 +96,15 @@ TEST_CASE("config ranges: null is refused inside every section instead of meanin
   CHECK(contains(continual_error(json{{"rlpd", {{"model", {{"actor", nullptr}}}}}}), "config.rlpd.model.actor"));
   CHECK(contains(continual_error(json{{"rlpd", nullptr}}), "config.rlpd"));
   // Every field of the configuration, at every depth.
-  for_each_leaf(to_json(ContinualConfig{}), "", [&](const std::string& path, const json&) {
+  for_each_leaf(to_json(RunConfig{}), "", [&](const std::string& path, const json&) {
     CAPTURE(path);
-    const std::string e = continual_error(with_leaf(to_json(ContinualConfig{}), path, nullptr));
+    const std::string e = continual_error(with_leaf(to_json(RunConfig{}), path, nullptr));
     CHECK(contains(e, "config." + path));
   });
 }
 
 TEST_CASE("config ranges: every numeric field has a finite range bounded on both sides") {
-  const json defaults = to_json(ContinualConfig{});
+  const json defaults = to_json(RunConfig{});
   int numbers = 0;
   for_each_leaf(defaults, "", [&](const std::string& path, const json& leaf) {
     if (!leaf.is_number()) return;
@@ -109,7 +122,9 @@ TEST_CASE("config ranges: every numeric field has a finite range bounded on both
   const ContinualConfig c = continual_config_from_json(json{{"rlpd", {{"tau", 0.01}}}}, base);
   CHECK(c.rlpd.gamma == 0.5);
   CHECK(c.rlpd.tau == 0.01);
-  CHECK(to_json(continual_config_from_json(defaults)) == defaults);
+  CHECK(to_json(run_config_from_json(defaults, {})) == defaults);
+  const json loop_defaults = to_json(ContinualConfig{});
+  CHECK(to_json(continual_config_from_json(loop_defaults)) == loop_defaults);
 }
 
 TEST_CASE("config ranges: non-integer values of integer fields are refused, not truncated") {
@@ -131,15 +146,18 @@ TEST_CASE("config ranges: validate() refuses NaN and infinity in every floating-
         {"log_std_max", [&](ContinualConfig& c) { c.rlpd.model.log_std_max = bad; }},
         {"init_temperature", [&](ContinualConfig& c) { c.rlpd.model.init_temperature = bad; }},
         {"success_threshold", [&](ContinualConfig& c) { c.trainer.success_threshold = bad; }},
-        {"distill_ratio", [&](ContinualConfig& c) { c.distill_ratio = bad; }},
-        {"distill_lr", [&](ContinualConfig& c) { c.distill_adam.lr = bad; }},
     };
-    for (const auto& [field, edit] : edits) {
-      CAPTURE(field);
-      ContinualConfig c;
-      edit(c);
-      CHECK(contains(error_of<std::invalid_argument>([&] { c.validate(); }), field));
-    }
+    check_validate_refuses(edits);
+    check_validate_refuses<TeacherDistillationConfig>({
+        {"distill_ratio", [&](TeacherDistillationConfig& c) { c.ratio = bad; }},
+        {"distill_lr", [&](TeacherDistillationConfig& c) { c.adam.lr = bad; }},
+        {"beta1", [&](TeacherDistillationConfig& c) { c.adam.beta1 = bad; }},
+    });
+    check_validate_refuses<RunConfig>({
+        {"distill_ratio", [&](RunConfig& c) { c.distillation.ratio = bad; }},
+        {"distill_adam", [&](RunConfig& c) { c.distillation.adam.eps = bad; }},
+        {"eval_sets", [&](RunConfig& c) { c.loop.eval_sets = 0; }},
+    });
   }
   AdamConfig adam;
   adam.beta1 = 1.0;
@@ -180,7 +198,7 @@ TEST_CASE("config ranges: docs/reliability.md lists every field") {
   REQUIRE_MESSAGE(source, "CIDER_SOURCE_DIR is set by CTest");
   const std::vector<char> bytes = detail::read_binary_file(std::filesystem::path(source) / "docs" / "reliability.md");
   const std::string doc(bytes.begin(), bytes.end());
-  const auto rows = detail::config_ranges(ContinualConfig{}, "config.");
+  const auto rows = detail::config_ranges(RunConfig{}, "config.");
   CHECK(rows.size() >= 50);
   for (const auto& [path, range] : rows) {
     const std::string row = "| `" + path + "` | " + (range.empty() ? "—" : range) + " |";

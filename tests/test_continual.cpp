@@ -1,6 +1,7 @@
 #include <doctest/doctest.h>
 
-#include "cider/algo/interactive_distillation.hpp"
+#include "cider/continual/continual_loop.hpp"
+#include "cider/continual/methods.hpp"
 #include "cider/env/point_reach.hpp"
 #include "point_reach_family.hpp"
 #include "test_util.hpp"
@@ -13,7 +14,7 @@ using namespace cider;
 namespace {
 
 
-ContinualConfig small_config(bool distill) {
+ContinualConfig small_config() {
   ContinualConfig c;
   c.rlpd = test::small_rlpd();
   c.trainer.max_env_steps = 2000;
@@ -21,11 +22,16 @@ ContinualConfig small_config(bool distill) {
   c.trainer.eval_episodes = 20;
   c.trainer.log_interval = 0;
   c.archive.capacity = 2000;
-  c.distill = distill;
-  c.distill_batch = 128;
   c.eval_sets = 2;
   c.eval_episodes = 20;
   return c;
+}
+
+// CIDER with batches of 128, or Finetune.
+ContinualMethod<float> small_method(bool distill) {
+  TeacherDistillationConfig d;
+  d.batch = 128;
+  return distill ? methods::cider<float>(d) : methods::finetune<float>();
 }
 
 double mean(const std::vector<double>& v) {
@@ -41,7 +47,7 @@ TEST_CASE("on three conflicting PointReach tasks Finetune forgets and Interactiv
   std::map<std::string, std::vector<StageResult>> runs;
   for (const bool distill : {false, true}) {
     PointReachTasks family(3);
-    InteractiveDistillation<float> method(family.tasks(), small_config(distill), 3, dir.path / (distill ? "id" : "finetune"), nullptr);
+    ContinualLoop<float> method(family.tasks(), small_method(distill), small_config(), 3, dir.path / (distill ? "id" : "finetune"), nullptr);
     runs[distill ? "id" : "finetune"] = method.run();
   }
   for (const auto& [name, stages] : runs) {
@@ -70,35 +76,35 @@ TEST_CASE("on three conflicting PointReach tasks Finetune forgets and Interactiv
       INFO("task " << i << " at stage " << k);
       CHECK(mean(id[k].eval_sets[i]) >= mean(id[i].eval_sets[i]) - 0.1);
     }
-  CHECK(id[1].distill_updates > 0);
-  CHECK(ft[1].distill_updates == 0);
+  CHECK(id[1].retention_updates > 0);
+  CHECK(ft[1].retention_updates == 0);
   // The drift from the teacher is measured on every earlier archive, and only when distilling.
   for (std::size_t k = 0; k < 3; ++k) {
-    CHECK(id[k].teacher_kl.size() == k);
-    CHECK(ft[k].teacher_kl.empty());
-    for (double kl : id[k].teacher_kl) CHECK((kl >= 0 && kl < 1.0));
+    CHECK(id[k].drift.size() == k);
+    CHECK(ft[k].drift.empty());
+    for (double kl : id[k].drift) CHECK((kl >= 0 && kl < 1.0));
   }
 }
 
 TEST_CASE("an interrupted continual run resumes after its last completed stage and continues identically") {
   test::TempDir dir("cider_continual_resume");
-  ContinualConfig cfg = small_config(true);
+  ContinualConfig cfg = small_config();
   cfg.trainer.max_env_steps = 600;
   std::vector<StageResult> straight;
   {
     PointReachTasks family(3);
-    InteractiveDistillation<float> method(family.tasks(), cfg, 4, dir.path / "straight", nullptr);
+    ContinualLoop<float> method(family.tasks(), small_method(true), cfg, 4, dir.path / "straight", nullptr);
     straight = method.run();
   }
   {
     PointReachTasks family(3);
     auto two = family.tasks();
     two.pop_back();  // the run "stops" after two stages
-    InteractiveDistillation<float> method(two, cfg, 4, dir.path / "interrupted", nullptr);
+    ContinualLoop<float> method(two, small_method(true), cfg, 4, dir.path / "interrupted", nullptr);
     method.run();
   }
   PointReachTasks family(3);
-  InteractiveDistillation<float> resumed(family.tasks(), cfg, 4, dir.path / "interrupted", nullptr);
+  ContinualLoop<float> resumed(family.tasks(), small_method(true), cfg, 4, dir.path / "interrupted", nullptr);
   const auto& results = resumed.run();
   REQUIRE(results.size() == 3);
   CHECK(resumed.archives().size() == 3);
@@ -106,25 +112,24 @@ TEST_CASE("an interrupted continual run resumes after its last completed stage a
     INFO("stage " << k);
     CHECK(results[k].training.env_steps == straight[k].training.env_steps);
     CHECK(results[k].eval_sets == straight[k].eval_sets);
-    CHECK(results[k].distill_updates == straight[k].distill_updates);
-    CHECK(results[k].teacher_kl == straight[k].teacher_kl);
+    CHECK(results[k].retention_updates == straight[k].retention_updates);
+    CHECK(results[k].drift == straight[k].drift);
   }
-  InteractiveDistillation<float> wrong_seed(family.tasks(), cfg, 5, dir.path / "interrupted", nullptr);
+  ContinualLoop<float> wrong_seed(family.tasks(), small_method(true), cfg, 5, dir.path / "interrupted", nullptr);
   CHECK_THROWS_WITH_AS(wrong_seed.run(), doctest::Contains("another seed"), std::runtime_error);
 }
 
 TEST_CASE("Finetune+Replay mixes every old transition into the replay buffer; scratch restarts the policy") {
   test::TempDir dir("cider_continual_replay");
-  ContinualConfig cfg = small_config(false);
-  cfg.replay_old = true;
+  ContinualConfig cfg = small_config();
   cfg.archive.capacity = 0;  // unbounded: all old transitions
   cfg.trainer.max_env_steps = 300;
   cfg.trainer.stop_on_success = false;
   PointReachTasks family(3);
-  InteractiveDistillation<float> method(family.tasks(), cfg, 6, dir.path / "replay", nullptr);
+  ContinualLoop<float> method(family.tasks(), methods::replay<float>(), cfg, 6, dir.path / "replay", nullptr);
   std::vector<long long> online_sizes, old_sizes;
   StageHooks<float> hooks;
-  hooks.after_training = [&](InteractiveDistillation<float>& m, std::size_t, OnlineTrainer<float>& trainer) {
+  hooks.after_training = [&](ContinualLoop<float>& m, std::size_t, OnlineTrainer<float>& trainer) {
     long long old = 0;
     for (const Archive& a : m.archives().archives()) old += a.transitions.size();
     old_sizes.push_back(old);
@@ -140,14 +145,14 @@ TEST_CASE("Finetune+Replay mixes every old transition into the replay buffer; sc
     CHECK(method.archives()[k].transitions.size() ==
           results[k].training.env_steps + results[k].training.demonstration_transitions);
 
-  ContinualConfig scratch = small_config(false);
+  ContinualConfig scratch = small_config();
   scratch.trainer.max_env_steps = 100;
   scratch.scratch_stage = 1;
   PointReachTasks family2(2);
-  InteractiveDistillation<float> s(family2.tasks(), scratch, 7, dir.path / "scratch", nullptr);
+  ContinualLoop<float> s(family2.tasks(), methods::finetune<float>(), scratch, 7, dir.path / "scratch", nullptr);
   std::vector<VectorX<float>> actor_at_start;
   StageHooks<float> h;
-  h.before_stage = [&](InteractiveDistillation<float>& m, std::size_t) {
+  h.before_stage = [&](ContinualLoop<float>& m, std::size_t) {
     actor_at_start.push_back(m.learner().model().store.values(m.learner().model().store.require_group(groups::actor)));
   };
   s.set_hooks(h);
@@ -160,7 +165,7 @@ namespace {
 // Of the learner's last batch (the actor's), how many online columns are copies of a preloaded row
 // of the stage's buffer (rows [0, preloaded)) and how many of a row after them (a column matches a
 // row by state and action: the policy's actions are continuous, so no two rows share both).
-std::pair<int, int> actor_rows(InteractiveDistillation<float>& m, OnlineTrainer<float>& trainer) {
+std::pair<int, int> actor_rows(ContinualLoop<float>& m, OnlineTrainer<float>& trainer) {
   const Eigen::Index preloaded = m.method().replay->preload_size(m.archives());  // the stage's archives: tasks < k
   const Batch<float>& b = m.learner().last_batch();
   const ReplayBuffer& online = trainer.online();
@@ -177,18 +182,17 @@ std::pair<int, int> actor_rows(InteractiveDistillation<float>& m, OnlineTrainer<
 
 TEST_CASE("Finetune+Replay without replay to the actor: the critics learn from the old tasks' rows, the actor's RL loss only from its own") {
   test::TempDir dir("cider_continual_replay_actor");
-  ContinualConfig cfg = small_config(false);
-  cfg.replay_old = true;
+  ContinualConfig cfg = small_config();
   cfg.archive.capacity = 0;
   cfg.trainer.max_env_steps = 300;
   cfg.trainer.stop_on_success = false;
   const auto run = [&](bool to_actor, std::vector<std::pair<int, int>>& seen, std::vector<VectorX<float>>& actors) {
-    ContinualConfig c = cfg;
-    c.replay_to_actor = to_actor;
+    ArchiveReplayConfig replay;
+    replay.to_actor = to_actor;
     PointReachTasks family(2);
-    InteractiveDistillation<float> method(family.tasks(), c, 6, dir.path / (to_actor ? "all" : "own"), nullptr);
+    ContinualLoop<float> method(family.tasks(), methods::replay<float>(replay), cfg, 6, dir.path / (to_actor ? "all" : "own"), nullptr);
     StageHooks<float> hooks;
-    hooks.after_training = [&](InteractiveDistillation<float>& m, std::size_t, OnlineTrainer<float>& trainer) {
+    hooks.after_training = [&](ContinualLoop<float>& m, std::size_t, OnlineTrainer<float>& trainer) {
       seen.push_back(actor_rows(m, trainer));
       const ParamStore<float>& store = m.learner().model().store;
       actors.push_back(store.values(store.require_group(groups::actor)));
@@ -211,14 +215,14 @@ TEST_CASE("Finetune+Replay without replay to the actor: the critics learn from t
 
 TEST_CASE("archive.policy_episodes: the handed-over policy's deterministic episodes lead the archive whole, the rest is the reservoir's") {
   test::TempDir dir("cider_continual_policy_episodes");
-  ContinualConfig cfg = small_config(false);
+  ContinualConfig cfg = small_config();
   cfg.trainer.max_env_steps = 400;
   cfg.archive.capacity = 300;
   cfg.archive.policy_episodes = 3;
   PointReachTasks family(1);
   const int max_steps = family.envs[0]->max_episode_steps();
   REQUIRE(3 * max_steps <= 300);
-  InteractiveDistillation<float> method(family.tasks(), cfg, 8, dir.path / "run", nullptr);
+  ContinualLoop<float> method(family.tasks(), methods::finetune<float>(), cfg, 8, dir.path / "run", nullptr);
   method.run();  // one stage: the learner is still the policy handed over when the archive was made
   const ReplayBuffer& archive = method.archives()[0].transitions;
   CHECK(archive.size() == 300);
@@ -246,7 +250,7 @@ TEST_CASE("archive.policy_episodes: the handed-over policy's deterministic episo
   ContinualConfig too_many = cfg;
   too_many.archive.policy_episodes = 300 / max_steps + 1;
   PointReachTasks family2(1);
-  CHECK_THROWS_WITH_AS(InteractiveDistillation<float>(family2.tasks(), too_many, 8, dir.path / "too_many", nullptr),
+  CHECK_THROWS_WITH_AS(ContinualLoop<float>(family2.tasks(), methods::finetune<float>(), too_many, 8, dir.path / "too_many", nullptr),
                        doctest::Contains("may not fit in archive.capacity"), std::invalid_argument);
   too_many.archive.policy_episodes = -1;
   CHECK_THROWS_WITH_AS(too_many.validate(), doctest::Contains("policy_episodes"), std::invalid_argument);

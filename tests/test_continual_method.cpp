@@ -1,10 +1,15 @@
 #include <doctest/doctest.h>
 
-#include "cider/algo/interactive_distillation.hpp"
+#include "../examples/continual/online_methods.hpp"  // the drivers' methods by name
+#include "../examples/continual/presets.hpp"
+#include "cider/continual/continual_config_json.hpp"
+#include "cider/continual/continual_loop.hpp"
+#include "cider/continual/methods.hpp"
 #include "point_reach_family.hpp"
 #include "test_util.hpp"
 
 #include <algorithm>
+#include <map>
 #include <sstream>
 
 using namespace cider;
@@ -19,22 +24,20 @@ ContinualConfig tiny_config() {
   c.trainer.eval_episodes = 10;
   c.trainer.log_interval = 0;
   c.archive.capacity = 600;
-  c.distill = false;
-  c.distill_batch = 64;
   c.eval_sets = 1;
   c.eval_episodes = 10;
   return c;
 }
 
-std::vector<StageResult> run(const std::filesystem::path& dir, const ContinualConfig& c, ContinualMethod<float> m) {
-  PointReachTasks family(2);
-  InteractiveDistillation<float> method(family.tasks(), std::move(m), c, 11, dir, nullptr);
-  return method.run();
+TeacherDistillationConfig tiny_distillation() {
+  TeacherDistillationConfig d;
+  d.batch = 64;
+  return d;
 }
 
-std::vector<StageResult> run(const std::filesystem::path& dir, const ContinualConfig& c) {
+std::vector<StageResult> run(const std::filesystem::path& dir, ContinualMethod<float> m, const ContinualConfig& c = tiny_config()) {
   PointReachTasks family(2);
-  InteractiveDistillation<float> method(family.tasks(), c, 11, dir, nullptr);
+  ContinualLoop<float> method(family.tasks(), std::move(m), c, 11, dir, nullptr);
   return method.run();
 }
 
@@ -44,81 +47,145 @@ void check_same(const std::vector<StageResult>& a, const std::vector<StageResult
     INFO("stage " << k);
     CHECK(a[k].training.env_steps == b[k].training.env_steps);
     CHECK(a[k].eval_sets == b[k].eval_sets);
-    CHECK(a[k].teacher_kl == b[k].teacher_kl);
-    CHECK(a[k].last_distill_loss == b[k].last_distill_loss);
+    CHECK(a[k].retention_updates == b[k].retention_updates);
+    CHECK(a[k].drift == b[k].drift);
+    CHECK(a[k].last_retention_loss == b[k].last_retention_loss);
   }
 }
 
-// The default objective with its loss multiplied by `weight`; counts the stages it began.
-class ScaledDistillation : public TeacherDistillation<float> {
+// Teacher distillation that counts the stages it began.
+class CountingDistillation : public TeacherDistillation<float> {
  public:
-  ScaledDistillation(float weight, int batch) : TeacherDistillation<float>(DistillLoss::ReverseKL, TaskSampling::Balanced, batch), weight_(weight) {}
+  using TeacherDistillation<float>::TeacherDistillation;
   void begin_stage(const StageContext<float>& ctx) override {
     stages.push_back(ctx.stage);
     TeacherDistillation<float>::begin_stage(ctx);
   }
   std::vector<std::size_t> stages;
-
- protected:
-  Var<float> batch_loss(const GaussianParams<float>& s, Var<float> mean, Var<float> log_std, const std::vector<int>& task) override {
-    CHECK(task.size() == std::size_t(s.mean.cols()));
-    return scale(TeacherDistillation<float>::batch_loss(s, mean, log_std, task), weight_);
-  }
-
- private:
-  float weight_;
 };
 
 }  // namespace
 
-TEST_CASE("CIDER and Finetune+Replay composed of parts run exactly as the config's flags choose them") {
-  test::TempDir dir("cider_method_parts");
-  ContinualConfig flags = tiny_config();
-  flags.distill = true;
-  ContinualMethod<float> cider;
-  cider.retention = std::make_shared<TeacherDistillation<float>>(DistillLoss::ReverseKL, TaskSampling::Balanced, flags.distill_batch);
-  const std::vector<StageResult> by_flags = run(dir / "flags", flags);
-  check_same(by_flags, run(dir / "parts", tiny_config(), cider));  // the parts decide: tiny_config's distill = false is not consulted
-  CHECK(by_flags[1].distill_updates > 0);
+// A user's method, written as the library's are (like the guide's custom_retention snippet): a
+// function composing parts, here CIDER with a loss that counts each task's columns, and
+// Finetune+Replay's replay policy.
+namespace user {
+using namespace cider;
 
-  ContinualConfig replay = tiny_config();
-  replay.replay_old = true;
-  ContinualMethod<float> replay_parts;
-  replay_parts.replay = std::make_shared<ArchiveReplay>();
-  const std::vector<StageResult> replay_by_flags = run(dir / "replay_flags", replay);
-  check_same(replay_by_flags, run(dir / "replay_parts", tiny_config(), replay_parts));
-  check_same(run(dir / "finetune", tiny_config()), run(dir / "finetune_parts", tiny_config(), {}));
+template <class T>
+ContinualMethod<T> counted_cider_with_replay(TeacherDistillationConfig config, std::shared_ptr<std::map<std::string, long long>> columns) {
+  ContinualMethod<T> m = methods::cider<T>(config, [columns, loss = config.loss](const DistillationBatch<T>& b) {
+    for (std::size_t j = 0; j < b.column_archive.size(); ++j) ++(*columns)[b.task(j)];
+    return distill_loss(loss, b);
+  });
+  m.replay = methods::replay<T>().replay;
+  return m;
+}
+}  // namespace user
+
+TEST_CASE("a user's method composed of the library's parts runs through the loop") {
+  test::TempDir dir("cider_method_user");
+  auto columns = std::make_shared<std::map<std::string, long long>>();
+  ContinualConfig c = tiny_config();
+  c.archive.capacity = 0;  // replay every old transition
+  const std::vector<StageResult> mine = run(dir / "mine", user::counted_cider_with_replay<float>(tiny_distillation(), columns), c);
+  CHECK(mine[0].retention_updates == 0);
+  CHECK(mine[1].retention_updates > 0);
+  CHECK(mine[1].drift.size() == 1);
+  CHECK(*columns == std::map<std::string, long long>{{"reach0", mine[1].retention_updates * tiny_distillation().batch}});
+  CHECK(mine[1].training.env_steps > 0);
+
+  // A loss of the batch's per-task constants: with unit weights, CIDER bit for bit.
+  const auto unit_weights = [](const DistillationBatch<float>& b) {
+    const Var<float> kl = gaussian_kl(b.student.mean, b.student.log_std, b.teacher_mean, b.teacher_log_std);
+    return mean(mul(kl, b.by_task([](const std::string&) { return 1.0f; })));
+  };
+  check_same(run(dir / "unit", methods::cider<float>(tiny_distillation(), unit_weights)), run(dir / "cider", methods::cider<float>(tiny_distillation())));
+}
+
+TEST_CASE("methods::cider from a JSON config is the method the drivers build for their preset") {
+  test::TempDir dir("cider_method_driver");
+  RunConfig driver = with_preset(RunConfig{}, point_reach_presets().quick);
+  driver.loop = tiny_config();
+  const OnlineMethod* cider = find_online_method("cider");
+  REQUIRE(cider);
+  cider->configure(driver, BaselineOptions{});
+  CHECK(driver.distill);
+  CHECK(!driver.replay_old);
+  const ContinualMethod<float> theirs = cider->build(driver, BaselineOptions{}).method;
+
+  TeacherDistillationConfig mine;
+  read_config(json::parse(R"({"distill_ratio": 1, "distill_batch": 128, "distill_lr": 3e-4, "loss": "reverse_kl", "sampling": "balanced"})"),
+              "config", mine);
+  const ContinualMethod<float> ours = methods::cider<float>(mine);
+  const auto* a = dynamic_cast<const TeacherDistillation<float>*>(theirs.retention.get());
+  const auto* b = dynamic_cast<const TeacherDistillation<float>*>(ours.retention.get());
+  REQUIRE(a);
+  REQUIRE(b);
+  CHECK(a->config().batch == 128);  // the quick preset's
+  CHECK(write_fields(a->config()) == write_fields(b->config()));
+  CHECK(a->updates_per_learner_step() == b->updates_per_learner_step());
+  CHECK(a->adam().lr == b->adam().lr);
+  CHECK(!theirs.replay);
+  CHECK(!theirs.regulariser);
+  check_same(run(dir / "theirs", theirs), run(dir / "ours", ours));
+
+  // The drivers' other methods are the library's compositions; the config's flags describe them.
+  for (const auto& [name, retention, replay, regulariser] :
+       {std::tuple{"finetune", false, false, false}, std::tuple{"replay", false, true, false}, std::tuple{"ewc", false, false, true},
+        std::tuple{"experts", false, false, false}}) {
+    CAPTURE(name);
+    const OnlineMethod* m = find_online_method(name);
+    REQUIRE(m);
+    RunConfig c;
+    m->configure(c, BaselineOptions{});
+    const MethodRun r = m->build(c, BaselineOptions{});
+    CHECK(bool(r.method.retention) == retention);
+    CHECK(bool(r.method.replay) == replay);
+    CHECK(bool(r.method.regulariser) == regulariser);
+    CHECK(c.distill == retention);
+    CHECK(c.replay_old == replay);
+    CHECK(bool(r.hooks.after_training) == (std::string(name) == "experts"));
+  }
+  CHECK(!find_online_method("bc"));
+  RunConfig finetune;
+  find_online_method("finetune")->configure(finetune, BaselineOptions{});
+  CHECK_THROWS_WITH_AS(run_config_from_json(json{{"distill", true}}, finetune, "run.json"),
+                       doctest::Contains("run.json: config.distill: true does not describe the method"), std::invalid_argument);
+  CHECK(run_config_from_json(json{{"distill", false}, {"distill_ratio", 2.0}}, finetune).distillation.ratio == 2.0);
 }
 
 TEST_CASE("a retention objective decides what the distillation stream does: weight 0 leaves the run Finetune's") {
   test::TempDir dir("cider_method_zero");
-  const std::vector<StageResult> finetune = run(dir / "finetune", tiny_config());
-  auto zero = std::make_shared<ScaledDistillation>(0.0f, 64);
+  const std::vector<StageResult> finetune = run(dir / "finetune", methods::finetune<float>());
+  const auto scaled = [](float weight) {
+    return [weight](const DistillationBatch<float>& b) {
+      CHECK(b.column_archive.size() == std::size_t(b.student.mean.cols()));
+      return scale(distill_loss(DistillLoss::ReverseKL, b), weight);
+    };
+  };
+  auto zero = std::make_shared<CountingDistillation>(tiny_distillation(), scaled(0.0f));
   ContinualMethod<float> m;
   m.retention = zero;
-  const std::vector<StageResult> zeroed = run(dir / "zero", tiny_config(), m);
+  const std::vector<StageResult> zeroed = run(dir / "zero", m);
   CHECK(zero->stages == std::vector<std::size_t>{1});  // never in stage 0: nothing to retain yet
-  CHECK(zeroed[1].distill_updates > 0);
-  CHECK(zeroed[1].last_distill_loss == 0.0);
+  CHECK(zeroed[1].retention_updates > 0);
+  CHECK(zeroed[1].last_retention_loss == 0.0);
   for (std::size_t k = 0; k < 2; ++k) CHECK(zeroed[k].eval_sets == finetune[k].eval_sets);
-  CHECK(zeroed[1].teacher_kl.size() == 1);
+  CHECK(zeroed[1].drift.size() == 1);
 
   // Weight 1 is CIDER, bit for bit.
-  ContinualConfig flags = tiny_config();
-  flags.distill = true;
-  flags.distill_batch = 64;
-  ContinualMethod<float> one;
-  one.retention = std::make_shared<ScaledDistillation>(1.0f, 64);
-  check_same(run(dir / "one", tiny_config(), one), run(dir / "cider", flags));
+  check_same(run(dir / "one", methods::cider<float>(tiny_distillation(), scaled(1.0f))), run(dir / "cider", methods::cider<float>(tiny_distillation())));
 }
 
 TEST_CASE("the retention stream outside a stage with an objective is a clear error") {
   test::TempDir dir("cider_method_outside");
   PointReachTasks family(2);
-  InteractiveDistillation<float> method(family.tasks(), tiny_config(), 11, dir.path / "run", nullptr);
-  CHECK_THROWS_WITH_AS(method.distill_update(), doctest::Contains("outside a retention stage"), std::logic_error);
-  CHECK_THROWS_WITH_AS(TeacherDistillation<float>(DistillLoss::ReverseKL, TaskSampling::Balanced, 0), doctest::Contains("batch must be positive"),
-                       std::invalid_argument);
+  ContinualLoop<float> method(family.tasks(), methods::finetune<float>(), tiny_config(), 11, dir.path / "run", nullptr);
+  CHECK_THROWS_WITH_AS(method.retention_update(), doctest::Contains("outside a retention stage"), std::logic_error);
+  TeacherDistillationConfig zero_batch;
+  zero_batch.batch = 0;
+  CHECK_THROWS_WITH_AS(TeacherDistillation<float>{zero_batch}, doctest::Contains("distill_batch"), std::invalid_argument);
 }
 
 namespace {
@@ -138,12 +205,11 @@ bool has_metric(const ProgressPoint& p, const std::string& name) {
 TEST_CASE("the continual loop reports its progress as values to the sink it is given, and nothing without one") {
   test::TempDir dir("cider_method_progress");
   ContinualConfig c = tiny_config();
-  c.distill = true;
   c.trainer.log_interval = 200;
   RecordingSink sink;
   PointReachTasks family(2);
   {
-    InteractiveDistillation<float> method(family.tasks(), c, 11, dir.path / "run", &sink);
+    ContinualLoop<float> method(family.tasks(), methods::cider<float>(tiny_distillation()), c, 11, dir.path / "run", &sink);
     method.run();
   }
   REQUIRE(!sink.points.empty());
@@ -166,7 +232,7 @@ TEST_CASE("the continual loop reports its progress as values to the sink it is g
   CHECK(std::count_if(sink.notes.begin(), sink.notes.end(), [](const std::string& n) { return n.rfind("|stage 2 (reach1)", 0) == 0; }) == 1);
 
   RecordingSink resumed;
-  InteractiveDistillation<float> again(family.tasks(), c, 11, dir.path / "run", &resumed);
+  ContinualLoop<float> again(family.tasks(), methods::cider<float>(tiny_distillation()), c, 11, dir.path / "run", &resumed);
   again.run();
   CHECK(resumed.points.empty());
   CHECK(resumed.notes == std::vector<std::string>{"|resumed " + (dir.path / "run").string() + " after stage 2"});

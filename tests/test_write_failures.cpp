@@ -5,7 +5,8 @@
 // mounting one, produced by a real full file system (a 64 KiB tmpfs).
 #include <doctest/doctest.h>
 
-#include "cider/algo/interactive_distillation.hpp"
+#include "cider/continual/continual_loop.hpp"
+#include "cider/continual/methods.hpp"
 #include "cider/data/model_checkpoint.hpp"
 #include "point_reach_family.hpp"
 #include "test_util.hpp"
@@ -133,14 +134,15 @@ TEST_CASE("write failures: a continual run whose end-of-stage save failed resume
   cfg.trainer.eval_interval = 150;
   cfg.trainer.eval_episodes = 5;
   cfg.trainer.log_interval = 0;
-  cfg.distill_batch = 64;
   cfg.eval_sets = 1;
   cfg.eval_episodes = 5;
+  TeacherDistillationConfig distillation;
+  distillation.batch = 64;
   std::vector<StageResult> straight;
   std::vector<float> straight_params;
   {
     PointReachTasks family(2);
-    InteractiveDistillation<float> method(family.tasks(), cfg, 4, dir / "straight", nullptr);
+    ContinualLoop<float> method(family.tasks(), methods::cider<float>(distillation), cfg, 4, dir / "straight", nullptr);
     straight = method.run();
     const auto& v = method.learner().model().store.values(0);
     straight_params.assign(v.data(), v.data() + v.size());
@@ -153,12 +155,12 @@ TEST_CASE("write failures: a continual run whose end-of-stage save failed resume
       return learner_manifest && std::strcmp(step, "fsync") == 0 && ++learner_saves == 2 ? ENOSPC : 0;
     });
     PointReachTasks family(2);
-    InteractiveDistillation<float> method(family.tasks(), cfg, 4, dir / "interrupted", nullptr);
+    ContinualLoop<float> method(family.tasks(), methods::cider<float>(distillation), cfg, 4, dir / "interrupted", nullptr);
     CHECK_THROWS_WITH_AS(method.run(), doctest::Contains("No space left on device"), CheckpointError);
     REQUIRE(learner_saves == 2);
   }
   PointReachTasks family(2);
-  InteractiveDistillation<float> resumed(family.tasks(), cfg, 4, dir / "interrupted", nullptr);
+  ContinualLoop<float> resumed(family.tasks(), methods::cider<float>(distillation), cfg, 4, dir / "interrupted", nullptr);
   const auto& results = resumed.run();  // before the fix: "2 archives for 1 completed stages"
   REQUIRE(results.size() == 2);
   CHECK(resumed.archives().size() == 2);
@@ -166,8 +168,8 @@ TEST_CASE("write failures: a continual run whose end-of-stage save failed resume
     INFO("stage " << k);
     CHECK(results[k].training.env_steps == straight[k].training.env_steps);
     CHECK(results[k].eval_sets == straight[k].eval_sets);
-    CHECK(results[k].distill_updates == straight[k].distill_updates);
-    CHECK(results[k].teacher_kl == straight[k].teacher_kl);
+    CHECK(results[k].retention_updates == straight[k].retention_updates);
+    CHECK(results[k].drift == straight[k].drift);
   }
   const auto& v = resumed.learner().model().store.values(0);
   CHECK(std::vector<float>(v.data(), v.data() + v.size()) == straight_params);

@@ -1,5 +1,6 @@
 // User guide, section 12: the baselines as library pieces, on two PointReach tasks.
-#include <cider/baselines/ewc.hpp>
+#include <cider/continual/continual_loop.hpp>
+#include <cider/continual/methods.hpp>
 #include <cider/baselines/expert_run.hpp>
 #include <cider/baselines/offline.hpp>
 #include <cider/baselines/offline_report.hpp>
@@ -25,7 +26,6 @@ RlpdConfig small_rlpd() {  // narrow networks and small batches: this program sh
 ContinualConfig finetune_config() {
   ContinualConfig c;
   c.rlpd = small_rlpd();
-  c.distill = false;  // Finetune: the online loop alone
   c.trainer.max_env_steps = 800;
   c.trainer.eval_interval = 200;
   c.trainer.eval_episodes = 10;
@@ -53,7 +53,7 @@ int main() {
     ContinualConfig c = finetune_config();
     c.scratch_every_stage = true;  // each stage starts from a fresh initialisation
     c.archive.capacity = 0;        // unbounded archives
-    InteractiveDistillation<float> experts(reach.tasks(), c, seed, "runs/experts", nullptr);
+    ContinualLoop<float> experts(reach.tasks(), methods::finetune<float>(), c, seed, "runs/experts", nullptr);
     auto snapshots = std::make_shared<std::vector<PolicySnapshot<float>>>();  // each stage's policy, also saved to experts/kk
     experts.set_hooks(expert_snapshot_hooks(snapshots));
     experts.run();
@@ -93,14 +93,15 @@ int main() {
   std::printf("DisCoRL reverse KL to expert 0: %.4f\n", disco_stages[1].metrics.at("kl/reach0"));
 
   // Finetune+EWC: the online loop with the EWC penalty on the actor as its regulariser.
-  auto penalty = std::make_shared<EwcPenalty<float>>(/*lambda=*/1.0);
-  EwcConfig ewc;
+  EwcConfig ewc;  // lambda 1, as in the paper
   ewc.fisher = FisherConfig{200, 64};  // minibatches, batch (the paper: 1000 x 256)
-  ContinualMethod<float> finetune_ewc;
-  finetune_ewc.regulariser = std::make_shared<EwcRegulariser<float>>(penalty, ewc);
-  InteractiveDistillation<float> ewc_run(reach.tasks(), finetune_ewc, finetune_config(), seed, "runs/ewc", nullptr);
+  auto regulariser = std::make_shared<EwcRegulariser<float>>(ewc);  // kept to look at its penalty
+  ContinualMethod<float> finetune_ewc = methods::finetune<float>();  // what methods::ewc(ewc) composes
+  finetune_ewc.regulariser = regulariser;
+  ContinualLoop<float> ewc_run(reach.tasks(), finetune_ewc, finetune_config(), seed, "runs/ewc", nullptr);
   ewc_run.run();
-  std::printf("EWC: %zu consolidated tasks, penalty at the last actor update %.3g\n", penalty->tasks(), penalty->last_value());
+  const EwcPenalty<float>& penalty = regulariser->penalty();
+  std::printf("EWC: %zu consolidated tasks, penalty at the last actor update %.3g\n", penalty.tasks(), penalty.last_value());
 
   // Offline runs make the same RunReport as online ones; the training details go beside it.
   const RunReport report = make_run_report("bc", json{{"data", "runs/experts"}}, seed, names, bc_stages, bc.run.eval_sets,
@@ -110,7 +111,7 @@ int main() {
 
   const bool data_ok = data.datasets.size() == 2 && data.experts.size() == 2;
   const bool runs_ok = bc_stages.size() == 2 && bc_stages[1].eval_sets.size() == 2 && disco_stages[1].metrics.count("kl/reach1") == 1;
-  const bool reports_ok = penalty->tasks() == 2 && report.success.completed_stages() == 2;
+  const bool reports_ok = penalty.tasks() == 2 && report.success.completed_stages() == 2;
   const bool ok = data_ok && runs_ok && reports_ok;
   return ok ? 0 : 1;
 }

@@ -1,7 +1,7 @@
 // User guide, section 11: the pieces of Interactive Distillation used by hand: archives, the
 // teacher cache, task-balanced sampling and a distillation loss on the student's own stream.
 #include <cider/algo/actor_critic.hpp>
-#include <cider/algo/distillation_step.hpp>
+#include <cider/continual/distillation_step.hpp>
 #include <cider/algo/observation_batch.hpp>
 #include <cider/algo/teacher_cache.hpp>
 #include <cider/data/task_sampler.hpp>

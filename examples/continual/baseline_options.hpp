@@ -1,25 +1,12 @@
 #pragma once
-// The driver's settings for the baselines beyond ContinualConfig: the "ewc" and "offline" sections
-// of its JSON configuration (next to the ContinualConfig fields). Everything else the baselines
+// The driver's settings for the baselines beyond RunConfig: the "ewc" and "offline" sections of
+// its JSON configuration (next to the RunConfig fields). Everything else the baselines
 // share with the online methods, as in the paper: the networks, the batch size and Adam of
 // cfg.rlpd, DisCoRL's distillation batch, Adam, loss and task sampling, the evaluation sets.
 
 #include "cider/core/fields_json.hpp"
-#include "cider/baselines/ewc_penalty.hpp"
+#include "cider/continual/ewc.hpp"
 #include "cider/baselines/td3bc.hpp"
-
-// The "ewc" section.
-struct EwcOptions {
-  double lambda = 1.0;
-  cider::FisherConfig fisher;  // 1000 minibatches of 256 states
-
-  template <class Self, class Visit>
-  static void fields(Self& c, Visit& v) {
-    v.number("lambda", c.lambda, cider::Range::closed(0, 1e12));
-    v.number("fisher_minibatches", c.fisher.minibatches, cider::FisherConfig::kMinibatches);
-    v.number("fisher_batch", c.fisher.batch, cider::FisherConfig::kBatch);
-  }
-};
 
 // The "offline" section.
 struct OfflineOptions {
@@ -43,7 +30,7 @@ struct OfflineOptions {
 };
 
 struct BaselineOptions {
-  EwcOptions ewc;
+  cider::EwcConfig ewc;  // the "ewc" section
   OfflineOptions offline;
 
   template <class Self, class Visit>
@@ -69,7 +56,7 @@ inline cider::json ewc_json(const BaselineOptions& o) { return cider::write_fiel
 inline cider::json offline_json(const BaselineOptions& o) { return cider::write_fields(o.offline); }
 
 // Overrides the fields present in the "ewc" and "offline" members of `config` (either may be
-// absent) and removes those members, leaving the ContinualConfig fields. `source` (the file
+// absent) and removes those members, leaving the RunConfig fields. `source` (the file
 // name) prefixes errors, as in continual_config_from_json.
 inline BaselineOptions take_baseline_options(cider::json& config, BaselineOptions o, const std::string& source) {
   const std::string path = source.empty() ? "config" : source + ": config";

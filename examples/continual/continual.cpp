@@ -5,9 +5,9 @@
 //   cider_continual run --method discorl --seed 1 --data runs/experts-s1 --out runs/discorl-s1
 //   cider_continual summary runs/*/ --out runs/summary
 //
-// Methods built on the online loop: cider, finetune, replay (Finetune+Replay), ewc (Finetune+EWC),
-// experts (single-task learners from scratch, which also save every stage's transitions and
-// policy). The offline methods bc, td3bc, sac_offline and discorl learn from an experts run's
+// Methods built on the online loop (one row each in online_methods.hpp): cider, finetune, replay
+// (Finetune+Replay), ewc (Finetune+EWC), experts (single-task learners from scratch, which also
+// save every stage's transitions and policy). The offline methods bc, td3bc, sac_offline and discorl learn from an experts run's
 // output (--data) and save each stage's policy to --out/policies/<kk>. Every hyper-parameter has
 // the paper's value by default, but for what a suite sets apart (suites.hpp: on the Bullet suites
 // a BC term) and what its preset does (presets.hpp: on the Bullet suites the early stop and the
@@ -19,11 +19,12 @@
 // (offline runs start over). With --actors N (online methods) every stage's episodes come from N
 // actor processes (this binary again) over ZeroMQ on loopback, while this process stores them,
 // learns, distils and evaluates (cider::fleet, docs/fleet.md).
-#include "cider/baselines/ewc.hpp"
 #include "cider/baselines/offline_report.hpp"
+#include "cider/continual/continual_loop.hpp"
+#include "cider/continual/continual_report.hpp"
 #include "cider/tools/report_figures.hpp"
-#include "cider/algo/continual_config_json.hpp"
 #include "offline_runs.hpp"
+#include "online_methods.hpp"
 #include "suites.hpp"
 
 #ifdef CIDER_HAVE_FLEET
@@ -42,29 +43,6 @@ namespace {
 
 using namespace cider;
 
-const std::string method_names = "cider, finetune, replay, ewc, experts; offline from an experts run: bc, td3bc, sac_offline, discorl";
-
-ContinualConfig method_config(const std::string& method, ContinualConfig c) {
-  if (method == "cider") {
-    c.distill = true;
-  } else if (method == "finetune") {
-    c.distill = false;
-  } else if (method == "replay") {
-    c.distill = false;
-    c.replay_old = true;
-    c.archive.capacity = 0;  // every old transition
-  } else if (method == "experts") {
-    c.distill = false;
-    c.scratch_every_stage = true;
-    c.archive.capacity = 0;  // every transition: the offline methods' data
-    c.archive.capacity_bytes = 0;
-  } else if (method == "ewc") {
-    c.distill = false;  // Finetune with the EWC penalty (its regulariser)
-  } else if (!is_offline_method(method)) {
-    throw std::invalid_argument("unknown method '" + method + "' (" + method_names + ")");
-  }
-  return c;
-}
 
 void print_matrix(const RunReport& r) {
   const int n = int(r.task_names.size());
@@ -130,7 +108,7 @@ struct StageActors {
   int restarts = 0;
 };
 
-void serve_stages_from_actors(InteractiveDistillation<float>& runner, const ActingOptions& acting, ProgressSink& progress) {
+void serve_stages_from_actors(ContinualLoop<float>& runner, const ActingOptions& acting, ProgressSink& progress) {
   runner.set_episode_sources([&acting, &progress](std::size_t stage, OnlineTrainer<float>& trainer) {
     fleet::LearnerConfig lc;
     lc.endpoint = "tcp://127.0.0.1:*";
@@ -173,7 +151,7 @@ void serve_stages_from_actors(InteractiveDistillation<float>& runner, const Acti
 }
 
 // An actor process of stage `acting.actor_stage`: the stage's task with its operator attached.
-int run_stage_actor(const Suite& suite, const ContinualConfig& cfg, const ActingOptions& acting) {
+int run_stage_actor(const Suite& suite, const RunConfig& cfg, const ActingOptions& acting) {
   const std::vector<ContinualTask> tasks = suite.tasks();
   if (acting.actor_stage < 0 || acting.actor_stage >= int(tasks.size()))
     throw std::invalid_argument("--actor-stage: expected 0.." + std::to_string(tasks.size() - 1) + ", found " + std::to_string(acting.actor_stage));
@@ -183,7 +161,7 @@ int run_stage_actor(const Suite& suite, const ContinualConfig& cfg, const Acting
   ac.actor_id = acting.actor_id;
   ac.chunk = kChunk;
   ac.max_backlog = acting.lead;
-  fleet::FleetActor<float> actor(ac, task.env->observation_spec(), task.env->action_dim(), cfg.rlpd.model, acting.actor_seed);
+  fleet::FleetActor<float> actor(ac, task.env->observation_spec(), task.env->action_dim(), cfg.loop.rlpd.model, acting.actor_seed);
   examples::ActorLoop loop;
   loop.name = "actor " + std::to_string(acting.actor_id) + ", " + task.name;
   loop.wait_for_parameters = true;
@@ -195,33 +173,26 @@ int run_stage_actor(const Suite& suite, const ContinualConfig& cfg, const Acting
 
 // An online method's run, resumed after the last completed stage saved under `out`.
 // `metrics` (null: none) receives the progress beside stderr (--tensorboard).
-RunReport run_online(const std::string& method, const Suite& suite, const ContinualConfig& cfg, const BaselineOptions& o,
+RunReport run_online(const OnlineMethod& method, const Suite& suite, const RunConfig& cfg, const BaselineOptions& o,
                      const json& config, std::uint64_t seed, const std::string& out, const ActingOptions& acting,
                      ProgressSink* metrics) {
-  ContinualMethod<float> parts = InteractiveDistillation<float>::method_from_config(cfg);
-  if (method == "ewc") {
-    EwcConfig ec;
-    ec.fisher = o.ewc.fisher;
-    parts.regulariser = std::make_shared<EwcRegulariser<float>>(std::make_shared<EwcPenalty<float>>(o.ewc.lambda), ec);
-  }
+  MethodRun run = method.build(cfg, o);
   StreamProgress stream(std::cerr);
   ProgressTee progress({&stream, metrics});
-  InteractiveDistillation<float> runner(suite.tasks(), parts, cfg, seed, out, &progress);
-  if (method == "experts") {
-    runner.set_hooks(expert_snapshot_hooks(std::make_shared<std::vector<PolicySnapshot<float>>>()));
-  }
+  ContinualLoop<float> runner(suite.tasks(), std::move(run.method), cfg.loop, seed, out, &progress);
+  runner.set_hooks(std::move(run.hooks));
 #ifdef CIDER_HAVE_FLEET
   if (acting.actors > 0) serve_stages_from_actors(runner, acting, progress);
 #else
   if (acting.actors > 0) throw std::invalid_argument("--actors: this build has no fleet layer (cider::fleet needs libzmq3-dev and cppzmq-dev)");
 #endif
-  return make_run_report(method, config, seed, task_names(suite), runner.run(), cfg.eval_sets, cfg.eval_episodes,
-                         double(cfg.trainer.max_env_steps));
+  return make_run_report(method.name, config, seed, task_names(suite), runner.run(), cfg.loop.eval_sets, cfg.loop.eval_episodes,
+                         double(cfg.loop.trainer.max_env_steps));
 }
 
 // An offline method's run on the data of the experts run in `data`; also writes offline_stages.json
 // and each stage's policy to out/policies/<kk>.
-RunReport run_offline_method(const std::string& method, const Suite& suite, const ContinualConfig& cfg, const BaselineOptions& o,
+RunReport run_offline_method(const std::string& method, const Suite& suite, const RunConfig& cfg, const BaselineOptions& o,
                              const json& config, std::uint64_t seed, const std::string& out, const std::string& data,
                              ProgressSink* metrics) {
   if (data.empty())
@@ -236,7 +207,7 @@ RunReport run_offline_method(const std::string& method, const Suite& suite, cons
   const std::vector<OfflineStageResult> stages = run_offline(method, suite.tasks(), cfg, o, d, seed, &progress, std::filesystem::path(out) / "policies");
   std::filesystem::create_directories(out);
   write_json_file(std::filesystem::path(out) / "offline_stages.json", offline_stages_json(stages));
-  return make_run_report(method, config, seed, task_names(suite), stages, cfg.eval_sets, cfg.eval_episodes);
+  return make_run_report(method, config, seed, task_names(suite), stages, cfg.loop.eval_sets, cfg.loop.eval_episodes);
 }
 
 }  // namespace
@@ -332,30 +303,34 @@ int main(int argc, char** argv) {
       file_config.erase("operator");
     }
     Suite suite = make_suite(suite_name, num_tasks, order, clearance_mm, operator_section, config_file + ": config.operator");
-    ContinualConfig cfg;
-    cfg.rlpd.target_entropy = suite.info.target_entropy;
-    cfg.rlpd.bc_weight = suite.info.bc_weight;
+    const OnlineMethod* online = find_online_method(method);
+    const bool offline = is_offline_method(method);
+    if (!online && !offline)
+      throw std::invalid_argument("unknown method '" + method + "' (" + online_method_names() +
+                                  "; offline from an experts run: bc, td3bc, sac_offline, discorl)");
+    RunConfig cfg;
+    cfg.loop.rlpd.target_entropy = suite.info.target_entropy;
+    cfg.loop.rlpd.bc_weight = suite.info.bc_weight;
     cfg = with_preset(cfg, suite.info.presets(preset));
-    cfg.rlpd.threads = threads;  // before --config, which may set rlpd.threads too
+    cfg.loop.rlpd.threads = threads;  // before --config, which may set rlpd.threads too
     BaselineOptions baselines;
     if (preset == "quick") baselines = quick_baseline_options();
-    cfg = method_config(method, cfg);
-    const bool offline = is_offline_method(method);
+    if (online) online->configure(cfg, baselines);
     if (!config_file.empty()) {
       baselines = take_baseline_options(file_config, baselines, config_file);
-      cfg = continual_config_from_json(file_config, cfg, config_file);
+      cfg = run_config_from_json(file_config, cfg, config_file);
     }
-    if (budget > 0) (offline ? offline_steps(method, baselines) : cfg.trainer.max_env_steps) = budget;
-    if (!routing.empty()) cfg.rlpd.routing = GradientRouter::preset(routing);
-    if (scratch_stage > 0) cfg.scratch_stage = scratch_stage - 1;
-    if (ratio >= 0) cfg.distill_ratio = ratio;
-    if (!sampling.empty()) cfg.sampling = task_sampling_from_string(sampling);
-    if (!loss.empty()) cfg.loss = distill_loss_from_string(loss);
+    if (budget > 0) (offline ? offline_steps(method, baselines) : cfg.loop.trainer.max_env_steps) = budget;
+    if (!routing.empty()) cfg.loop.rlpd.routing = GradientRouter::preset(routing);
+    if (scratch_stage > 0) cfg.loop.scratch_stage = scratch_stage - 1;
+    if (ratio >= 0) cfg.distillation.ratio = ratio;
+    if (!sampling.empty()) cfg.distillation.sampling = task_sampling_from_string(sampling);
+    if (!loss.empty()) cfg.distillation.loss = distill_loss_from_string(loss);
     cfg.validate();
     baselines.validate();
     if (!offline && !data.empty()) throw std::invalid_argument("--data is for the offline methods (bc, td3bc, sac_offline, discorl) only");
     json config = to_json(cfg);
-    if (method == "ewc") config["ewc"] = ewc_json(baselines);
+    if (online) config.update(online->recorded_options(baselines));
     if (offline) config["offline"] = offline_json(baselines);
     if (!suite.info.operator_settings.is_null()) config["operator"] = suite.info.operator_settings;
     if (print_config) {
@@ -391,7 +366,7 @@ int main(int argc, char** argv) {
     }
 #endif
     RunReport report = offline ? run_offline_method(method, suite, cfg, baselines, config, seed, out, data, metrics_sink.get())
-                               : run_online(method, suite, cfg, baselines, config, seed, out, acting, metrics_sink.get());
+                               : run_online(*online, suite, cfg, baselines, config, seed, out, acting, metrics_sink.get());
     report.label = label;
     write_report(report, out);
     print_matrix(report);

@@ -5,6 +5,7 @@
 // transitions and expert policy (baselines/expert_run.hpp).
 
 #include "baseline_options.hpp"
+#include "run_config.hpp"
 #include "cider/baselines/expert_run.hpp"
 #include "cider/eval/report.hpp"
 
@@ -58,21 +59,21 @@ inline void check_expert_run(const std::filesystem::path& data, const cider::jso
 // each stage's policy is saved to <policy_dir>/<kk> (OfflineRunConfig::policy_dir).
 template <class T>
 std::vector<cider::OfflineStageResult> run_offline(const std::string& method, const std::vector<cider::ContinualTask>& tasks,
-                                                   const cider::ContinualConfig& cfg, const BaselineOptions& o,
+                                                   const RunConfig& cfg, const BaselineOptions& o,
                                                    const cider::ExpertRunData<T>& data, std::uint64_t seed, cider::ProgressSink* progress,
                                                    const std::filesystem::path& policy_dir) {
   using namespace cider;
   OfflineRunConfig run;
-  run.eval_sets = cfg.eval_sets;
-  run.eval_episodes = cfg.eval_episodes;
+  run.eval_sets = cfg.loop.eval_sets;
+  run.eval_episodes = cfg.loop.eval_episodes;
   run.loss_log_interval = o.offline.loss_log_interval;
   run.policy_dir = policy_dir;
   if (method == "bc") {
     SequentialBcConfig c;
-    c.model = cfg.rlpd.model;
+    c.model = cfg.loop.rlpd.model;
     c.steps = o.offline.bc_steps;
-    c.batch = cfg.rlpd.batch_size;
-    c.adam = cfg.rlpd.adam;
+    c.batch = cfg.loop.rlpd.batch_size;
+    c.adam = cfg.loop.rlpd.adam;
     c.run = run;
     SequentialBC<T> bc(tasks, data.datasets, c, seed, progress);
     return bc.run();
@@ -80,7 +81,7 @@ std::vector<cider::OfflineStageResult> run_offline(const std::string& method, co
   if (method == "td3bc" || method == "sac_offline") {
     SequentialOfflineRlConfig c;
     c.algorithm = method == "td3bc" ? OfflineRl::Td3Bc : OfflineRl::Sac;
-    c.rlpd = cfg.rlpd;
+    c.rlpd = cfg.loop.rlpd;
     c.rlpd.bc_weight = 0;  // the paper's offline SAC; its data is all demonstrations (learner.step(data, data))
     c.td3bc = o.offline.td3bc;
     c.steps = o.offline.rl_steps;
@@ -90,12 +91,12 @@ std::vector<cider::OfflineStageResult> run_offline(const std::string& method, co
   }
   if (method == "discorl") {
     DisCoRlConfig c;
-    c.model = cfg.rlpd.model;
+    c.model = cfg.loop.rlpd.model;
     c.steps = o.offline.discorl_steps;
-    c.batch = cfg.distill_batch;
-    c.adam = cfg.distill_adam;
-    c.loss = cfg.loss;
-    c.sampling = cfg.sampling;
+    c.batch = cfg.distillation.batch;
+    c.adam = cfg.distillation.adam;
+    c.loss = cfg.distillation.loss;
+    c.sampling = cfg.distillation.sampling;
     c.warm_start = o.offline.discorl_warm_start;
     c.run = run;
     DisCoRL<T> disco(tasks, data.datasets, data.experts, c, seed, progress);

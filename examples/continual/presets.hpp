@@ -3,7 +3,7 @@
 // defaults (the paper's settings), per suite. cider_continual, cider_fleet and the Python module
 // build their configurations here, so one name means one configuration everywhere.
 
-#include "cider/algo/interactive_distillation.hpp"
+#include "run_config.hpp"
 
 #include <stdexcept>
 #include <string>
@@ -16,7 +16,7 @@ struct Preset {
   long long steps = 0;                  // TrainerConfig::max_env_steps
   long long eval_interval = 0;          // TrainerConfig::eval_interval and log_interval
   int eval_sets = 0;                    // ContinualConfig::eval_sets
-  double distill_ratio = 1;             // ContinualConfig::distill_ratio (1: the paper's)
+  double distill_ratio = 1;             // TeacherDistillationConfig::ratio (1: the paper's)
   bool stop_on_success = true;          // TrainerConfig::stop_on_success (the paper's: a stage ends at the criterion)
   bool restore_best_if_solved = false;  // TrainerConfig::restore_best_if_solved
   bool entropy_backup = true;           // RlpdConfig::entropy_backup (the paper's critic target)
@@ -33,15 +33,15 @@ inline cider::RlpdConfig with_preset(cider::RlpdConfig c, const Preset& p) {
   return c;
 }
 
-inline cider::ContinualConfig with_preset(cider::ContinualConfig c, const Preset& p) {
-  c.rlpd = with_preset(c.rlpd, p);
-  if (p.batch > 0) c.distill_batch = p.batch;
-  if (p.steps > 0) c.trainer.max_env_steps = p.steps;
-  if (p.eval_interval > 0) c.trainer.eval_interval = c.trainer.log_interval = p.eval_interval;
-  if (p.eval_sets > 0) c.eval_sets = p.eval_sets;
-  c.distill_ratio = p.distill_ratio;
-  c.trainer.stop_on_success = p.stop_on_success;
-  c.trainer.restore_best_if_solved = p.restore_best_if_solved;
+inline RunConfig with_preset(RunConfig c, const Preset& p) {
+  c.loop.rlpd = with_preset(c.loop.rlpd, p);
+  if (p.batch > 0) c.distillation.batch = p.batch;
+  if (p.steps > 0) c.loop.trainer.max_env_steps = p.steps;
+  if (p.eval_interval > 0) c.loop.trainer.eval_interval = c.loop.trainer.log_interval = p.eval_interval;
+  if (p.eval_sets > 0) c.loop.eval_sets = p.eval_sets;
+  c.distillation.ratio = p.distill_ratio;
+  c.loop.trainer.stop_on_success = p.stop_on_success;
+  c.loop.trainer.restore_best_if_solved = p.restore_best_if_solved;
   return c;
 }
 

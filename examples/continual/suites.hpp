@@ -1,7 +1,7 @@
 #pragma once
 // Task suites the continual driver can run: owned environments and operators, in a chosen order.
 
-#include "cider/algo/interactive_distillation.hpp"
+#include "cider/continual/continual_method.hpp"
 #include "cider/core/fields_json.hpp"
 #include "cider/env/point_reach.hpp"
 #include "presets.hpp"

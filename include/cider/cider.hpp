@@ -9,9 +9,10 @@
 //   losses/                losses as functions of variables
 //   data/                  .npy, checkpoints, replay buffers, archives, samplers
 //   env/ eval/             a reference environment; evaluation, metrics, run reports (numbers)
-//   algo/                  the actor-critic, RLPD, the online trainer, the teacher cache,
-//                          Interactive Distillation
-// Above them, included on their own: baselines/ (Finetune+EWC, TD3+BC, offline methods), fleet/
+//   algo/                  the actor-critic, RLPD, the online trainer, the teacher cache
+//   continual/             the continual stage loop, the parts of a method (teacher
+//                          distillation, archive replay, EWC) and the methods composed of them
+// Above them, included on their own: baselines/ (TD3+BC, the offline methods), fleet/
 // (actors and a learner over ZeroMQ, target cider::fleet), tools/
 // (SVG pictures and Markdown from reports) and testing/ (ready task sequences for tests).
 
@@ -60,11 +61,13 @@
 
 #include "cider/algo/actor_critic.hpp"
 #include "cider/algo/config_json.hpp"
-#include "cider/algo/continual_config_json.hpp"
-#include "cider/algo/continual_report.hpp"
 #include "cider/algo/critic_check.hpp"
-#include "cider/algo/interactive_distillation.hpp"
 #include "cider/algo/online_trainer.hpp"
 #include "cider/algo/policy_snapshot.hpp"
 #include "cider/algo/rlpd.hpp"
 #include "cider/algo/teacher_cache.hpp"
+
+#include "cider/continual/continual_config_json.hpp"
+#include "cider/continual/continual_loop.hpp"
+#include "cider/continual/continual_report.hpp"
+#include "cider/continual/methods.hpp"

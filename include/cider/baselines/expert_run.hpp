@@ -1,6 +1,6 @@
 #pragma once
-// The data an experts run leaves for the offline baselines. An InteractiveDistillation run of
-// independent single-task experts (distill = false, scratch_every_stage = true, unbounded
+// The data an experts run leaves for the offline baselines. A ContinualLoop run of
+// independent single-task experts (methods::finetune(), scratch_every_stage = true, unbounded
 // archives, expert_snapshot_hooks) writes, per task k in learning order, every transition of its
 // HIL-RL stage to <run_dir>/archives/kk-<task>/ and its policy to <run_dir>/experts/kk/.
 // load_expert_run() reads them back for a given task sequence and refuses, naming the file or the

@@ -5,7 +5,7 @@
 // from a run of independent single-task experts with unbounded archives) in stage k, without any
 // environment interaction, then evaluates the deployable policy (encoder + actor) on tasks 0..k
 // with evaluation_sets() and the run seed, so S[i][k] is measured on the same episodes as an
-// InteractiveDistillation run with the same seed and eval_sets / eval_episodes.
+// ContinualLoop run with the same seed and eval_sets / eval_episodes.
 //   SequentialBC         NLL of the task's intervention/demonstration transitions (intervened
 //                        flag set), initialised from the previous stage's policy.
 //   SequentialOfflineRL  TD3+BC (baselines/td3bc.hpp) or offline SAC (the Rlpd learner's step with
@@ -24,8 +24,8 @@
 // expert_run.hpp loads the datasets and experts an experts run saved; offline_report.hpp makes
 // the RunReport.
 
-#include "cider/algo/distillation_step.hpp"
-#include "cider/algo/interactive_distillation.hpp"
+#include "cider/continual/distillation_step.hpp"
+#include "cider/continual/continual_loop.hpp"
 #include "cider/algo/policy_snapshot.hpp"
 #include "cider/losses/bc.hpp"
 #include "cider/baselines/td3bc.hpp"
@@ -334,14 +334,14 @@ class SequentialOfflineRL : public OfflineSequence<T> {
   std::unique_ptr<Td3Bc<T>> td3bc_;
 };
 
-// Hooks for an InteractiveDistillation run of independent experts (distill = false,
+// Hooks for a ContinualLoop run of independent experts (methods::finetune(),
 // scratch_every_stage = true, ArchiveConfig capacity 0): after each stage's training the policy
 // is recorded into (*experts)[k] and saved to expert_snapshot_dir(run_dir, k) (load_policy_snapshot).
 template <class T>
 StageHooks<T> expert_snapshot_hooks(std::shared_ptr<std::vector<PolicySnapshot<T>>> experts) {
   if (!experts) throw std::invalid_argument("expert_snapshot_hooks: no snapshot vector given");
   StageHooks<T> hooks;
-  hooks.after_training = [experts](InteractiveDistillation<T>& method, std::size_t k, OnlineTrainer<T>&) {
+  hooks.after_training = [experts](ContinualLoop<T>& method, std::size_t k, OnlineTrainer<T>&) {
     if (experts->size() < k + 1) experts->resize(k + 1);
     (*experts)[k] = snapshot_policy(method.learner().model());
     save_policy_snapshot((*experts)[k], expert_snapshot_dir(method.archives().root().parent_path(), k));

@@ -6,7 +6,7 @@
 // RunReport has no field for are in offline_stages_json().
 
 #include "cider/baselines/offline.hpp"
-#include "cider/algo/continual_report.hpp"
+#include "cider/continual/continual_report.hpp"
 
 namespace cider {
 

@@ -24,7 +24,7 @@ inline std::uint64_t derive_seed(std::uint64_t seed, std::uint64_t stream, std::
 namespace seed_streams {
 // One online training run (OnlineTrainer): episodes, demonstrations, evaluations, exploration.
 constexpr std::uint64_t demonstration = 1, training = 2, evaluation = 3, policy = 4, learner = 5;
-// InteractiveDistillation, per stage k: the stage's trainer, its archive's selection, the fresh
+// ContinualLoop, per stage k: the stage's trainer, its archive's selection, the fresh
 // initialisation of a from-scratch stage, the distillation sampler, the handed-over policy's
 // archived episodes.
 constexpr std::uint64_t stage_trainer = 55, stage_archive = 66, stage_initialisation = 77, distillation_sampler = 88,

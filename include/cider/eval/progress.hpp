@@ -1,5 +1,5 @@
 #pragma once
-// Where a training loop's progress goes. The loops (OnlineTrainer, InteractiveDistillation, the
+// Where a training loop's progress goes. The loops (OnlineTrainer, ContinualLoop, the
 // offline baselines) report values, not text: periodic points with named metrics, and one-line
 // notes (a stage begins or ends, a run resumes); the continual loops also say where a run starts
 // (run_started: how many stages a resume restored) and hand over each finished stage's numbers
@@ -38,7 +38,7 @@ struct ProgressPoint {
   double remaining_seconds = 0;  // an estimate; 0 when unknown
 };
 
-// A finished stage of a continual loop (InteractiveDistillation, the offline sequences).
+// A finished stage of a continual loop (ContinualLoop, the offline sequences).
 struct ProgressStage {
   std::size_t stage = 0;   // 0-based
   std::size_t stages = 0;  // in the run

@@ -2,7 +2,7 @@
 // A ready task sequence for trying the continual pieces: the first n tasks of a PointReach family
 // with their scripted operators, owned together.
 
-#include "cider/algo/interactive_distillation.hpp"
+#include "cider/continual/continual_method.hpp"
 #include "cider/env/point_reach.hpp"
 
 #include <memory>
@@ -13,7 +13,7 @@ namespace cider {
 
 // Tasks 0..n-1 of the `family`-task PointReach family (goals 360/family degrees apart), named
 // "reach<k>", operator k seeded 100 + k. tasks() only points at the environments and operators:
-// keep this object alive while they are used (InteractiveDistillation, the offline baselines).
+// keep this object alive while they are used (ContinualLoop, the offline baselines).
 struct PointReachTasks {
   std::vector<std::unique_ptr<PointReach>> envs;
   std::vector<std::unique_ptr<PointReachOperator>> ops;

@@ -1,10 +1,14 @@
 #pragma once
-// JSON form of ContinualConfig: {"rlpd": {...}, "trainer": {...}, "archive": {...}, "distill": ...},
-// from its field list. Reading overrides the fields present (at any depth) and rejects unknown
-// fields and null, then checks every field's range.
+// JSON of the continual layer's configs, from their field lists: the loop's ContinualConfig
+// ({"rlpd": {...}, "trainer": {...}, "archive": {...}, "scratch_stage": ..., ...}) and the
+// parts' (TeacherDistillationConfig, ArchiveReplayConfig, EwcConfig), read with read_config, whose
+// enums (the distillation loss, the task sampling) are written by name. Reading overrides the
+// fields present (at any depth) and rejects unknown fields and null, then checks every field's range.
 
 #include "cider/algo/config_json.hpp"
-#include "cider/algo/interactive_distillation.hpp"
+#include "cider/continual/continual_config.hpp"
+#include "cider/losses/distill.hpp"
+#include "cider/data/task_sampler.hpp"
 
 namespace cider {
 

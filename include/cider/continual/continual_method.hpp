@@ -1,11 +1,13 @@
 #pragma once
-// The parts a continual method is made of. The stage loop (InteractiveDistillation) calls each at
-// fixed points of stage k; a method is a composition of them (ContinualMethod), any part absent:
+// The parts a continual method is made of. The stage loop (ContinualLoop) calls each at fixed
+// points of stage k; a method is a composition of them (ContinualMethod, built by the functions of
+// methods.hpp or a user's own), any part absent:
 //   ReplayPolicy        what stage k's online buffer starts with (Finetune+Replay: every
 //                       archived transition of tasks < k);
-//   RetentionObjective  a second update stream interleaved with RL, `distill_ratio` updates per
-//                       learner step, on its own tape, Adam and gradient routing (CIDER:
-//                       distillation from the frozen teacher; only for k > 0);
+//   RetentionObjective  a second update stream interleaved with RL, updates_per_learner_step()
+//                       updates per learner step, on its own tape, Adam (adam()) and gradient
+//                       routing (the router's distill stream) (CIDER: distillation from the
+//                       frozen teacher; only for k > 0);
 //   Regulariser         a change to the RL updates themselves (EWC: a penalty on the actor's
 //                       gradient) and what it must learn from a finished task.
 // Finetune has no part, CIDER a retention objective, Finetune+Replay a replay policy, EWC a
@@ -15,6 +17,7 @@
 
 #include "cider/algo/online_trainer.hpp"
 #include "cider/data/archive_store.hpp"
+#include "cider/optim/adam.hpp"
 
 #include <filesystem>
 #include <memory>
@@ -60,11 +63,15 @@ class RetentionObjective {
   // Stage ctx.stage >= 1 is about to train: ctx.learner still holds the previous stage's policy
   // (the teacher) and ctx.archives the earlier tasks'.
   virtual void begin_stage(const StageContext<T>& ctx) = 0;
+  // How many updates follow each learner step (u_ID / u_RL; 0.5: one every other step).
+  virtual double updates_per_learner_step() const = 0;
+  // The retention stream's optimiser, made afresh for each stage.
+  virtual AdamConfig adam() const = 0;
   // One update's loss (1x1), built on `tape`, already reset with the retention stream's mask; the
   // loop runs backward and the stream's Adam step.
   virtual Var<T> loss(Tape<T>& tape, ActorCritic<T>& student) = 0;
   // After the stage's training: per earlier task, how far the policy moved (the stage result's
-  // teacher_kl); empty if the objective has no such measure.
+  // drift); empty if the objective has no such measure.
   virtual std::vector<double> drift(const StageContext<T>& ctx) {
     (void)ctx;
     return {};
@@ -81,6 +88,7 @@ class Regulariser {
   virtual void end_training(const StageContext<T>& ctx, OnlineTrainer<T>& trainer) = 0;
 };
 
+// A continual method: its parts, each optional (none: Finetune).
 template <class T>
 struct ContinualMethod {
   std::shared_ptr<RetentionObjective<T>> retention;

@@ -5,7 +5,7 @@
 // interventions, evaluation episodes). make_stage_report is the part shared with other stage
 // result types (baselines/offline_report.hpp).
 
-#include "cider/algo/interactive_distillation.hpp"
+#include "cider/continual/stage_result.hpp"
 #include "cider/eval/report.hpp"
 
 namespace cider {
@@ -48,7 +48,7 @@ inline RunReport make_run_report(const std::string& method, const json& config, 
     rec.env_steps = s.training.env_steps;
     rec.interventions = s.training.interventions;
     rec.eval_episodes = s.training.eval_episodes;
-    rec.teacher_kl = s.teacher_kl;
+    rec.teacher_kl = s.drift;
     if (s.training.restored_best) rec.handed_over_at = s.training.best_at;
     return rec;
   });

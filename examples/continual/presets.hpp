@@ -20,6 +20,8 @@ struct Preset {
   bool stop_on_success = true;          // TrainerConfig::stop_on_success (the paper's: a stage ends at the criterion)
   bool restore_best_if_solved = false;  // TrainerConfig::restore_best_if_solved
   bool entropy_backup = true;           // RlpdConfig::entropy_backup (the paper's critic target)
+  int policy_episodes = 0;              // ArchiveConfig::policy_episodes (0: the paper's archive)
+  bool targets_at_hand_over = false;    // TeacherDistillationConfig::targets_at_hand_over (false: the paper's teacher)
 };
 
 inline cider::RlpdConfig with_preset(cider::RlpdConfig c, const Preset& p) {
@@ -42,6 +44,8 @@ inline RunConfig with_preset(RunConfig c, const Preset& p) {
   c.distillation.ratio = p.distill_ratio;
   c.loop.trainer.stop_on_success = p.stop_on_success;
   c.loop.trainer.restore_best_if_solved = p.restore_best_if_solved;
+  c.loop.archive.policy_episodes = p.policy_episodes;
+  c.distillation.targets_at_hand_over = p.targets_at_hand_over;
   return c;
 }
 
@@ -76,9 +80,11 @@ inline SuitePresets point_reach_presets() {
 //
 // Their quick preset, the README's main job: the same but for 128-wide networks, stages of 10k
 // env steps and 3 distillation updates per RL update (so 30k per stage, as many as the paper
-// preset's). Its RL is a third of the paper preset's and its networks a quarter of the
-// multiply-adds, so a run takes minutes, not an hour: over five seeds 94.7 ± 4.6%, four of them
-// meeting the claim (docs/results.md).
+// preset's); its RL is a third of the paper preset's and its networks a quarter of the
+// multiply-adds, so a run takes minutes, not an hour. Each task's archive also holds 30 episodes
+// of the policy that handed it over, and its distillation targets stay that policy's outputs:
+// over five seeds 97.1 ± 1.7% (94.7 ± 4.7% without either), and in four other orders the
+// forgetting of the earlier tasks falls from 8.7 to about 1 point (docs/results.md).
 inline SuitePresets bullet_presets() {
   SuitePresets s;
   s.paper.stop_on_success = false;
@@ -88,5 +94,7 @@ inline SuitePresets bullet_presets() {
   s.quick.width = 128;
   s.quick.steps = 10000;
   s.quick.distill_ratio = 3;
+  s.quick.policy_episodes = 30;
+  s.quick.targets_at_hand_over = true;
   return s;
 }

@@ -1,6 +1,6 @@
 """For a finished continual run made with archive.policy_episodes > 0: replays, with the run's
 final policy, the handed-over policy's archived episodes of each earlier task (same start states:
-the seeds are derived as InteractiveDistillation derives them) and tells, per task, how often the
+the seeds are derived as ContinualLoop derives them) and tells, per task, how often the
 episode that succeeded at hand-over still succeeds, how far the final policy's action is from the
 handed-over policy's on the archived states (all of them, and the last 10 before a success), and
 after how many steps the replayed trajectory leaves the archived one (state distance > 1e-3).

@@ -148,7 +148,7 @@ int run_learner(const Options& o, bool spawn) {
   PolicyRunner<float> runner(learner.model().encoder, learner.model().policy, learner.model().store);
   json curve = json::array();
   const auto evaluate_now = [&] {
-    const EvalResult r = evaluate(*task.env, [&](const Observation& ob) { return Vector(runner.act(ob, true).cast<float>()); },
+    const EvalResult r = evaluate(*task.env, [&](const Observation& ob) { return runner.deterministic_action(ob); },
                                   o.eval_episodes, derive_seed(o.seed, seed_streams::evaluation, curve.size()));
     curve.push_back({fleet.stats().env_steps, r.success_rate()});
     return r.success_rate();

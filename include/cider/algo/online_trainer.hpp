@@ -230,7 +230,7 @@ class OnlineTrainer {
   // Deterministic success rate now (counts toward evaluation episodes spent).
   double evaluate_now() {
     const AverageInUse in_use(*this);
-    const EvalResult r = evaluate(env_, [&](const Observation& o) { return Vector(runner_.act(o, true).template cast<float>()); },
+    const EvalResult r = evaluate(env_, [&](const Observation& o) { return runner_.deterministic_action(o); },
                                   config_.eval_episodes, derive_seed(seed_, seed_streams::evaluation, std::uint64_t(state_.curve.size())));
     state_.eval_episodes += r.episodes;
     state_.curve.push_back({state_.env_steps, r.success_rate()});

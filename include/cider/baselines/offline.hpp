@@ -92,7 +92,7 @@ class OfflineSequence {
     ActorCritic<T>& m = policy();
     PolicyRunner<T> runner(m.encoder, m.policy, m.store);
     return evaluation_sets(
-        *tasks_.at(i).env, [&](const Observation& o) { return Vector(runner.act(o, true).template cast<float>()); }, run_.eval_sets,
+        *tasks_.at(i).env, [&](const Observation& o) { return runner.deterministic_action(o); }, run_.eval_sets,
         run_.eval_episodes, seed_, i);
   }
 

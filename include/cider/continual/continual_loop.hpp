@@ -107,7 +107,7 @@ class ContinualLoop {
   std::vector<double> evaluate_task(std::size_t i) {
     PolicyRunner<T> runner(learner_->model().encoder, learner_->model().policy, learner_->model().store);
     return evaluation_sets(
-        *tasks_[i].env, [&](const Observation& o) { return Vector(runner.act(o, true).template cast<float>()); }, config_.eval_sets,
+        *tasks_[i].env, [&](const Observation& o) { return runner.deterministic_action(o); }, config_.eval_sets,
         config_.eval_episodes, seed_, i);
   }
 
@@ -210,7 +210,7 @@ class ContinualLoop {
     if (episodes == 0) return out;
     PolicyRunner<T> runner(learner_->model().encoder, learner_->model().policy, learner_->model().store);
     evaluate(
-        env, [&](const Observation& o) { return Vector(runner.act(o, true).template cast<float>()); }, episodes,
+        env, [&](const Observation& o) { return runner.deterministic_action(o); }, episodes,
         derive_seed(seed_, seed_streams::stage_policy_episodes, k),
         [&](const Observation& o, const Vector&, const StepResult& r) { out.add(o, r.action, r.reward, r.observation, r.terminated, r.truncated, false); });
     return out;

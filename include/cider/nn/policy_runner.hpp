@@ -53,6 +53,10 @@ class PolicyRunner {
 
   void seed(std::uint64_t s) { rng_.seed(s); }
 
+  // act(observation, deterministic) as the float Vector an Env takes: what evaluate() and the
+  // archived episodes run.
+  Vector deterministic_action(const Observation& obs) { return Vector(act(obs, true).template cast<float>()); }
+
  private:
   const Encoder<T>& encoder_;
   const GaussianPolicy<T>& policy_;
